@@ -1,0 +1,164 @@
+"""The one typed parameter schema of the estimator: name, unit, default, bounds, description.
+
+Every tunable a ground station may change in flight is declared here once, with its MAVLink
+name (at most 16 characters), its unit, its bounds and its default. Values live in
+config/noise/*.toml and in the persisted params file; :func:`with_changes` validates a set of
+changes and returns a new :class:`FilterParams`, so the filter swaps all of them atomically
+between two steps or none at all.
+
+IMU noise is the per-sample standard deviation σ of the input noise (what Q holds, thesis
+(4.2)). A noise density N (unit/√Hz) becomes σ = N·√f_s at sample rate f_s (SPEC.md §4
+erratum); :func:`sigma_from_density` does that conversion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+
+class ParamError(ValueError):
+    """A parameter value or name that the schema refuses; the message says why."""
+
+
+@dataclass(frozen=True, slots=True)
+class ParamSpec:
+    """One tunable.
+
+    Attributes
+    ----------
+    name : str
+        MAVLink parameter id, ≤ 16 characters.
+    field : str
+        Attribute of :class:`FilterParams` that holds it.
+    index : int or None
+        Element of a 3-vector field (x, y, z), or None for a scalar.
+    unit, default, min, max, doc
+        The declaration. ``min`` and ``max`` are inclusive.
+    """
+
+    name: str
+    field: str
+    index: int | None
+    unit: str
+    default: float
+    min: float
+    max: float
+    doc: str
+
+
+@dataclass(frozen=True, slots=True)
+class FilterParams:
+    """All live-tunable values of the filter (σ are standard deviations, not variances).
+
+    Defaults are the thesis's Allan results read as noise densities and converted for
+    819.2 Hz (config/noise/allan-density.toml).
+    """
+
+    gps_xy_sigma_m: float = 3.0
+    gps_z_sigma_m: float = 3.0
+    gps_vel_sigma_m_s: float = 0.2
+    sonar_sigma_m: float = 0.01
+    baro_sigma_m: float = 0.5
+    mag_yaw_sigma_rad: float = 0.13
+    accel_sigma_m_s2: tuple[float, float, float] = (0.114, 0.189, 0.458)
+    gyro_sigma_rad_s: tuple[float, float, float] = (0.0218, 0.0255, 0.0177)
+    gyro_bias_rw_rad_s2: float = 1.0e-5
+    accel_bias_rw_m_s3: float = 1.0e-4
+    gate_sigma: float = 5.0
+    gate_timeout_s: float = 5.0
+
+
+def _vector(name: str, field: str, unit: str, default: tuple[float, ...], lo: float, hi: float, doc: str):
+    return tuple(
+        ParamSpec(name.format(axis=axis.upper()), field, i, unit, default[i], lo, hi, f"{doc}, {axis} axis")
+        for i, axis in enumerate("xyz")
+    )
+
+
+def param_schema() -> tuple[ParamSpec, ...]:
+    """The schema, in MAVLink parameter-index order (stable: QGroundControl caches by index)."""
+    d = FilterParams()
+    scalars = (
+        ParamSpec("EKF_GPS_XY_SIG", "gps_xy_sigma_m", None, "m", d.gps_xy_sigma_m, 0.01, 100.0,
+                  "GPS horizontal position noise (1 sigma)"),
+        ParamSpec("EKF_GPS_Z_SIG", "gps_z_sigma_m", None, "m", d.gps_z_sigma_m, 0.01, 100.0,
+                  "GPS vertical position noise (1 sigma)"),
+        ParamSpec("EKF_GPS_V_SIG", "gps_vel_sigma_m_s", None, "m/s", d.gps_vel_sigma_m_s, 0.01, 20.0,
+                  "GPS velocity noise (1 sigma), model bias only"),
+        ParamSpec("EKF_SONAR_SIG", "sonar_sigma_m", None, "m", d.sonar_sigma_m, 0.001, 10.0,
+                  "Sonar range noise (1 sigma)"),
+        ParamSpec("EKF_BARO_SIG", "baro_sigma_m", None, "m", d.baro_sigma_m, 0.01, 100.0,
+                  "Barometric height noise (1 sigma), model bias only"),
+        ParamSpec("EKF_MAG_SIG", "mag_yaw_sigma_rad", None, "rad", d.mag_yaw_sigma_rad, 1e-5, 3.2,
+                  "Magnetometer yaw noise (1 sigma)"),
+    )
+    vectors = (
+        _vector("EKF_ACC_{axis}_SIG", "accel_sigma_m_s2", "m/s/s", d.accel_sigma_m_s2, 1e-5, 50.0,
+                "Accelerometer per-sample noise (1 sigma)")
+        + _vector("EKF_GYR_{axis}_SIG", "gyro_sigma_rad_s", "rad/s", d.gyro_sigma_rad_s, 1e-6, 5.0,
+                  "Gyro per-sample noise (1 sigma)")
+    )
+    tail = (
+        ParamSpec("EKF_GB_RW", "gyro_bias_rw_rad_s2", None, "rad/s/s", d.gyro_bias_rw_rad_s2, 1e-9, 1e-1,
+                  "Gyro bias random walk (model bias)"),
+        ParamSpec("EKF_AB_RW", "accel_bias_rw_m_s3", None, "m/s/s/s", d.accel_bias_rw_m_s3, 1e-9, 1.0,
+                  "Accelerometer bias random walk (model bias)"),
+        ParamSpec("EKF_GATE_SIG", "gate_sigma", None, "SD", d.gate_sigma, 0.0, 100.0,
+                  "Innovation gate in standard deviations; 0 turns gating off (the thesis)"),
+        ParamSpec("EKF_GATE_TOUT", "gate_timeout_s", None, "s", d.gate_timeout_s, 0.5, 600.0,
+                  "After this long with every GPS fix rejected, reset position to GPS"),
+    )
+    return scalars + vectors + tail
+
+
+def spec_by_name(name: str) -> ParamSpec:
+    """Look a parameter up by its MAVLink name; :class:`ParamError` if there is none."""
+    for spec in param_schema():
+        if spec.name == name:
+            return spec
+    raise ParamError(f"unknown parameter {name!r}")
+
+
+def check_value(spec: ParamSpec, value: float) -> float:
+    """Return ``value`` as float if finite and within the bounds, else raise :class:`ParamError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamError(f"{spec.name}: {value!r} is not a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParamError(f"{spec.name}: {value} is not finite")
+    if not spec.min <= value <= spec.max:
+        raise ParamError(f"{spec.name}: {value:g} {spec.unit} outside [{spec.min:g}, {spec.max:g}]")
+    return value
+
+
+def get_value(params: FilterParams, spec: ParamSpec) -> float:
+    """The current value of one parameter."""
+    value = getattr(params, spec.field)
+    return float(value if spec.index is None else value[spec.index])
+
+
+def with_changes(params: FilterParams, changes: dict[str, float]) -> FilterParams:
+    """Validate every change by MAVLink name, then return the new parameter set.
+
+    Raises :class:`ParamError` (and changes nothing) if any name or value is refused.
+    """
+    fields: dict[str, object] = {}
+    for name, value in changes.items():
+        spec = spec_by_name(name)
+        checked = check_value(spec, value)
+        if spec.index is None:
+            fields[spec.field] = checked
+        else:
+            vec = list(fields.get(spec.field, getattr(params, spec.field)))
+            vec[spec.index] = checked
+            fields[spec.field] = tuple(vec)
+    return replace(params, **fields)
+
+
+def sigma_from_density(density: float, sample_rate_hz: float) -> float:
+    """Per-sample σ of white noise with density ``density`` (unit/√Hz) sampled at ``sample_rate_hz``.
+
+    σ = N·√f_s, the inverse of reading the Allan deviation at τ = 1 s (σ(τ₀) = N/√τ₀).
+    """
+    return density * math.sqrt(sample_rate_hz)

@@ -1,0 +1,29 @@
+import subprocess
+import sys
+
+from mavnav.cli import COMMANDS, main
+
+SUBCOMMANDS = ("run", "sitl", "replay", "import", "compare", "allan", "plot", "params", "config")
+
+
+def test_python_m_mavnav_help_lists_subcommands(repo):
+    out = subprocess.run([sys.executable, "-m", "mavnav", "--help"], capture_output=True, text=True,
+                         cwd=repo, check=True).stdout
+    for name in SUBCOMMANDS:
+        assert name in out
+
+
+def test_unfilled_commands_exit_2(capsys):
+    unfilled = [name for name, (module, _) in COMMANDS.items() if module is None]
+    for name in unfilled:
+        assert main([name]) == 2
+        assert "not implemented yet" in capsys.readouterr().err
+
+
+def test_config_check_passes_and_fails(repo, tmp_path, capsys):
+    assert main(["config", "check", str(repo / "config" / "hardware.toml")]) == 0
+    assert "imu.spi_device = '/dev/spidev1.0'" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sonar]\naddress = 300\n")
+    assert main(["config", "check", str(bad)]) == 1
+    assert "sonar.address = 300: expected a value from 8 to 119" in capsys.readouterr().out
