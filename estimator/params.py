@@ -63,8 +63,8 @@ class FilterParams:
     mag_yaw_sigma_rad: float = 0.13
     accel_sigma_m_s2: tuple[float, float, float] = (0.114, 0.189, 0.458)
     gyro_sigma_rad_s: tuple[float, float, float] = (0.0218, 0.0255, 0.0177)
-    gyro_bias_rw_rad_s2: float = 1.0e-5
-    accel_bias_rw_m_s3: float = 1.0e-4
+    gyro_bias_rw: float = 1.0e-5
+    accel_bias_rw: float = 1.0e-4
     gate_sigma: float = 5.0
     gate_timeout_s: float = 5.0
 
@@ -100,9 +100,9 @@ def param_schema() -> tuple[ParamSpec, ...]:
                   "Gyro per-sample noise (1 sigma)")
     )
     tail = (
-        ParamSpec("EKF_GB_RW", "gyro_bias_rw_rad_s2", None, "rad/s/s", d.gyro_bias_rw_rad_s2, 1e-9, 1e-1,
+        ParamSpec("EKF_GB_RW", "gyro_bias_rw", None, "rad/s/sqrt(s)", d.gyro_bias_rw, 1e-9, 1e-1,
                   "Gyro bias random walk (model bias)"),
-        ParamSpec("EKF_AB_RW", "accel_bias_rw_m_s3", None, "m/s/s/s", d.accel_bias_rw_m_s3, 1e-9, 1.0,
+        ParamSpec("EKF_AB_RW", "accel_bias_rw", None, "m/s/s/sqrt(s)", d.accel_bias_rw, 1e-9, 1.0,
                   "Accelerometer bias random walk (model bias)"),
         ParamSpec("EKF_GATE_SIG", "gate_sigma", None, "SD", d.gate_sigma, 0.0, 100.0,
                   "Innovation gate in standard deviations; 0 turns gating off (the thesis)"),

@@ -181,8 +181,8 @@ class PresetFile:
     gyro_sigma_rad_s: tuple[float, float, float] | None = None
     accel_density_m_s2_rthz: tuple[float, float, float] | None = None
     gyro_density_rad_s_rthz: tuple[float, float, float] | None = None
-    gyro_bias_rw_rad_s2: float | None = None
-    accel_bias_rw_m_s3: float | None = None
+    gyro_bias_rw: float | None = None
+    accel_bias_rw: float | None = None
     gate_sigma: float | None = None
     gate_timeout_s: float | None = None
 

@@ -1,0 +1,330 @@
+"""The Ekf class: owns x, P and the parameters, and calls the pure predict/update functions.
+
+Policy kept here because it is the filter's own safety: input checks (nothing non-finite or
+absurd reaches x or P), the innovation gate, the GPS gate timeout, quaternion renormalisation
+and divergence resets. When to call which fusion (sensor rates, priorities, sonar vs baro) is
+the pipeline's policy.
+
+GPS gate timeout (documented policy): while every GPS position fix fails the gate for longer
+than ``gate_timeout_s`` (measured on the fixes' own timestamps), the next fix resets position to
+GPS (variance = R), inflates velocity variance, and increments ``reset_counter``. A single 50 m
+jump is thus rejected; a real step (e.g. GPS re-acquired far away after dead reckoning) is
+accepted through a reset after the timeout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator import kalman
+from estimator.gate import chi2_threshold
+from estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
+from estimator.params import FilterParams, with_changes
+from estimator.predict import Propagator, process_noise_diag
+from estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
+from estimator.state import LAYOUTS, POS, QUAT, VEL
+from estimator.status import FusionStatus, PredictStatus
+
+GYRO_LIMIT_RAD_S = 20.0       # > 3x the ADIS16407's ±350 °/s: anything beyond is a broken frame
+ACCEL_LIMIT_M_S2 = 400.0      # > 2x its ±18 g
+POS_VAR_LIMIT_M2 = 1.0e10     # covariance blow-up thresholds that trigger a reset
+VEL_VAR_LIMIT = 1.0e6
+QUAT_NORM_TOLERANCE = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class EkfOptions:
+    """Structural choices, fixed for the life of a filter (not live parameters)."""
+
+    model: str = "bias"
+    gate: bool = True
+    update_attitude: bool = True
+    sonar_tilt_correct: bool | None = None   # None: True for model bias, False for thesis
+    sonar_min_m: float = 0.20
+    sonar_max_m: float = 7.65
+    max_dt_s: float = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class InitialSigmas:
+    """1-σ uncertainty of the initial state."""
+
+    pos_m: float = 3.0
+    vel_m_s: float = 0.5
+    roll_pitch_rad: float = 0.05
+    yaw_rad: float = 0.3
+    gyro_bias_rad_s: float = 0.01
+    accel_bias_m_s2: float = 0.1
+    quat_norm: float = 1e-3   # small variance along q itself keeps P strictly positive definite
+
+
+class Ekf:
+    """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states)."""
+
+    def __init__(self, options: EkfOptions = EkfOptions(), params: FilterParams = FilterParams()) -> None:
+        if options.model not in LAYOUTS:
+            raise ValueError(f"unknown model {options.model!r}; expected one of {sorted(LAYOUTS)}")
+        self.options = options
+        self.layout = LAYOUTS[options.model]
+        self.params = params
+        self._tilt = options.model == "bias" if options.sonar_tilt_correct is None else options.sonar_tilt_correct
+        n = self.layout.size
+        self.x = np.zeros(n)
+        self.x[6] = 1.0
+        self.P = np.eye(n)
+        self.initialized = False
+        self.reset_counter = 0
+        self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0}
+        self.last_reset_reason = ""
+        self._gyro = [0.0, 0.0, 0.0]
+        self._sigmas = InitialSigmas()
+        self._last_good = (self.x.copy(), self.P.copy())
+        self._gps_rejecting_since_us: int | None = None
+        self._propagator = Propagator(self.layout)
+        self._q_dt = math.nan
+        self._steps = 0
+
+    # -- set-up --------------------------------------------------------------------------------
+    def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = InitialSigmas(),
+                   gyro_bias=(0.0, 0.0, 0.0), accel_bias=(0.0, 0.0, 0.0)) -> None:
+        """Start the filter at a known state (after alignment)."""
+        x = np.zeros(self.layout.size)
+        x[POS], x[VEL] = pos_ned, vel_ned
+        q = np.asarray(quat, dtype=float)
+        x[QUAT] = q / np.linalg.norm(q)
+        if self.layout.has_bias:
+            x[10:13], x[13:16] = gyro_bias, accel_bias
+        self.x, self.P = x, self._initial_covariance(x, sigmas)
+        self._sigmas = sigmas
+        self.initialized = True
+        self._last_good = (self.x.copy(), self.P.copy())
+        self._gps_rejecting_since_us = None
+
+    def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
+        P = np.zeros((self.layout.size, self.layout.size))
+        P[POS, POS] = np.eye(3) * s.pos_m ** 2
+        P[VEL, VEL] = np.eye(3) * s.vel_m_s ** 2
+        q = x[QUAT]
+        xi = quat_left_matrix(q)[:, 1:]   # δq ≈ ½ Ξ δθ for a small body rotation δθ
+        att_var = np.diag([s.roll_pitch_rad ** 2, s.roll_pitch_rad ** 2, s.yaw_rad ** 2])
+        P[QUAT, QUAT] = 0.25 * xi @ att_var @ xi.T + s.quat_norm ** 2 * np.outer(q, q)
+        if self.layout.has_bias:
+            P[10:13, 10:13] = np.eye(3) * s.gyro_bias_rad_s ** 2
+            P[13:16, 13:16] = np.eye(3) * s.accel_bias_m_s2 ** 2
+        return P
+
+    def set_params(self, changes: dict[str, float]) -> FilterParams:
+        """Validate ``{MAVLink name: value}`` against the schema and swap them in at once.
+
+        Raises :class:`estimator.params.ParamError` and changes nothing if any one is refused.
+        """
+        self.params = with_changes(self.params, changes)
+        self._q_dt = math.nan
+        return self.params
+
+    # -- predict -------------------------------------------------------------------------------
+    def predict(self, gyro_rad_s, accel_m_s2, dt_s: float, t_us: int = 0) -> PredictStatus:
+        """Propagate with one IMU sample (body rate rad/s, specific force m/s², FRD)."""
+        gyro = [float(v) for v in gyro_rad_s]
+        accel = [float(v) for v in accel_m_s2]
+        gx, gy, gz = gyro
+        ax, ay, az = accel
+        reason = ""
+        if not self.initialized:
+            reason = "not initialised"
+        elif not math.isfinite(gx + gy + gz + ax + ay + az + dt_s):  # a sum is finite iff every term is
+            reason = "non-finite"
+        elif not 0.0 < dt_s <= self.options.max_dt_s:
+            reason = f"dt {dt_s:g} s outside (0, {self.options.max_dt_s:g}]"
+        elif max(abs(gx), abs(gy), abs(gz)) > GYRO_LIMIT_RAD_S or max(abs(ax), abs(ay), abs(az)) > ACCEL_LIMIT_M_S2:
+            reason = "beyond sensor range"
+        if reason:
+            self.rejected["imu"] += self.initialized
+            return PredictStatus(t_us, dt_s, False, reason)
+        if self._q_dt != dt_s:
+            self._propagator.set_noise(self._process_noise(dt_s))
+            self._q_dt = dt_s
+        xs, P = self._propagator.step(self.x, self.P, gyro, accel, dt_s)
+        w, qx, qy, qz = xs[6:10]
+        norm2 = w * w + qx * qx + qy * qy + qz * qz
+        self._steps += 1
+        if not (math.isfinite(sum(xs)) and abs(norm2 - 1.0) < QUAT_NORM_TOLERANCE and P[2, 2] < POS_VAR_LIMIT_M2
+                and (self._steps % 64 or self._healthy_covariance(P))):
+            self._divergence_reset("predict diverged")
+            return PredictStatus(t_us, dt_s, True, "reset")
+        if abs(norm2 - 1.0) > 1e-12:
+            inv = 1.0 / math.sqrt(norm2)
+            xs[6:10] = (w * inv, qx * inv, qy * inv, qz * inv)
+        self.x = np.array(xs)
+        self.P = P
+        self._gyro = gyro
+        return PredictStatus(t_us, dt_s, True)
+
+    def _process_noise(self, dt_s: float) -> np.ndarray:
+        p = self.params
+        return process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt_s,
+                                  self.layout)
+
+    # -- fusions -------------------------------------------------------------------------------
+    def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int) -> FusionStatus:
+        z = np.asarray(pos_ned, dtype=float)
+        R = gps_position.noise(self.params)
+        status = self._fuse("gps_pos", t_us, z, gps_position.predict(self.x),
+                            gps_position.jacobian(self.x, self.layout.size), R, self._kinematic_frozen())
+        if status.fused or status.reason != "gate":
+            self._gps_rejecting_since_us = None
+            return status
+        if self._gps_rejecting_since_us is None:
+            self._gps_rejecting_since_us = t_us
+        elif (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
+            self._reset_position(z, R)
+            self._gps_rejecting_since_us = None
+            return FusionStatus("gps_pos", t_us, status.innovation, status.innovation_var, status.test_ratio,
+                                True, "reset")
+        return status
+
+    def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int) -> FusionStatus:
+        return self._fuse("gps_vel", t_us, np.asarray(vel_ne_m_s, dtype=float), gps_velocity.predict(self.x),
+                          gps_velocity.jacobian(self.x, self.layout.size), gps_velocity.noise(self.params),
+                          self._kinematic_frozen())
+
+    def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
+        z = np.array([float(range_m)])
+        if math.isfinite(z[0]) and not self.options.sonar_min_m <= z[0] <= self.options.sonar_max_m:
+            return self._refuse("sonar", t_us, z, "out of range")
+        return self._fuse("sonar", t_us, z, sonar_height.predict(self.x, self._tilt),
+                          sonar_height.jacobian(self.x, self.layout.size, self._tilt),
+                          sonar_height.noise(self.params), self._kinematic_frozen())
+
+    def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
+        return self._fuse("baro", t_us, np.array([float(height_m)]), baro_height.predict(self.x),
+                          baro_height.jacobian(self.x, self.layout.size), baro_height.noise(self.params),
+                          self._kinematic_frozen())
+
+    def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
+        """Tilt-compensate the field with the current roll/pitch and fuse the heading."""
+        mag = np.asarray(mag_frd, dtype=float)
+        if not (np.isfinite(mag).all() and math.isfinite(declination_rad)) or not mag[:2].any():
+            return self._refuse("mag", t_us, np.full(1, np.nan), "non-finite")
+        roll, pitch, _ = euler_from_quat(self.x[QUAT])
+        return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us)
+
+    def fuse_yaw(self, yaw_rad: float, t_us: int) -> FusionStatus:
+        return self._fuse("mag", t_us, np.array([float(yaw_rad)]), mag_yaw.predict(self.x),
+                          mag_yaw.jacobian(self.x, self.layout.size), mag_yaw.noise(self.params), None,
+                          wrap=True)
+
+    def _kinematic_frozen(self) -> slice | None:
+        """Thesis §4.4.1 option: position/velocity updates leave the quaternion alone."""
+        return None if self.options.update_attitude else QUAT
+
+    def _refuse(self, sensor: str, t_us: int, z: np.ndarray, reason: str) -> FusionStatus:
+        self.rejected[sensor] += 1
+        nan = np.full(z.shape, np.nan)
+        return FusionStatus(sensor, t_us, nan, nan, math.nan, False, reason)
+
+    def _fuse(self, sensor: str, t_us: int, z: np.ndarray, h: np.ndarray, H: np.ndarray, R: np.ndarray,
+              frozen: slice | None, wrap: bool = False) -> FusionStatus:
+        if not self.initialized:
+            return self._refuse(sensor, t_us, z, "not initialised")
+        if not np.isfinite(z).all():
+            return self._refuse(sensor, t_us, z, "non-finite")
+        y = z - h
+        if wrap:
+            y = np.array([wrap_pi(float(v)) for v in y])
+        HP, S = kalman.innovation_covariance(self.P, H, R)
+        S_inv = kalman.small_inverse(S)
+        threshold = chi2_threshold(self.params.gate_sigma if self.options.gate else 5.0, len(z))
+        ratio = kalman.nis(y, S_inv) / threshold
+        s_diag = np.diag(S).copy()
+        if self.options.gate and self.params.gate_sigma > 0 and not ratio <= 1.0:
+            self.rejected[sensor] += 1
+            return FusionStatus(sensor, t_us, y, s_diag, ratio, False, "gate")
+        self.x, self.P = kalman.joseph_update(self.x, self.P, y, HP, S, S_inv, frozen)
+        self._renormalize()
+        if not self._healthy():
+            self._divergence_reset(f"{sensor} update diverged")
+            return FusionStatus(sensor, t_us, y, s_diag, ratio, False, "diverged")
+        self._last_good = (self.x.copy(), self.P.copy())
+        return FusionStatus(sensor, t_us, y, s_diag, ratio, True)
+
+    # -- integrity -----------------------------------------------------------------------------
+    def _renormalize(self) -> None:
+        """Renormalise q after an update (its covariance keeps the small variance along q itself)."""
+        q = self.x[QUAT]
+        norm = math.sqrt(float(q @ q))
+        if 1.0 - QUAT_NORM_TOLERANCE < norm < 1.0 + QUAT_NORM_TOLERANCE:
+            self.x[QUAT] = q / norm   # else left for _healthy to catch
+
+    @staticmethod
+    def _healthy_covariance(P: np.ndarray) -> bool:
+        diag = np.diagonal(P)
+        return bool(math.isfinite(float(P.sum())) and diag.min() > 0.0 and diag[:3].max() < POS_VAR_LIMIT_M2
+                    and diag[3:6].max() < VEL_VAR_LIMIT)
+
+    def _healthy(self) -> bool:
+        x = self.x
+        if not math.isfinite(float(x.sum())):
+            return False
+        q = x[QUAT]
+        return abs(math.sqrt(float(q @ q)) - 1.0) <= QUAT_NORM_TOLERANCE and self._healthy_covariance(self.P)
+
+    def _divergence_reset(self, reason: str) -> None:
+        x_good, _ = self._last_good
+        self.x = x_good.copy()
+        self.P = self._initial_covariance(self.x, self._sigmas)
+        self.reset_counter += 1
+        self.last_reset_reason = reason
+
+    def _reset_position(self, pos_ned: np.ndarray, R: np.ndarray) -> None:
+        self.x[POS] = pos_ned
+        self.P[POS, :] = 0.0
+        self.P[:, POS] = 0.0
+        self.P[POS, POS] = R
+        self.P[VEL, VEL] += np.eye(3) * self._sigmas.vel_m_s ** 2
+        self.reset_counter += 1
+        self.last_reset_reason = "GPS gate timeout: position reset to GPS"
+        self._last_good = (self.x.copy(), self.P.copy())
+
+    # -- outputs -------------------------------------------------------------------------------
+    @property
+    def position_ned(self) -> np.ndarray:
+        return self.x[POS].copy()
+
+    @property
+    def velocity_ned(self) -> np.ndarray:
+        return self.x[VEL].copy()
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        return self.x[QUAT].copy()
+
+    @property
+    def euler(self) -> np.ndarray:
+        return euler_from_quat(self.x[QUAT])
+
+    @property
+    def body_rate_frd(self) -> np.ndarray:
+        """Last gyro reading less the estimated bias, rad/s."""
+        gyro = np.array(self._gyro)
+        return gyro - self.x[10:13] if self.layout.has_bias else gyro
+
+    def pose_covariance(self) -> np.ndarray:
+        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
+        J = np.zeros((6, self.layout.size))
+        J[0:3, 0:3] = np.eye(3)
+        J[3:6, QUAT] = euler_jacobian(self.x[QUAT])
+        return J @ self.P @ J.T
+
+    def velocity_covariance(self) -> np.ndarray:
+        """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
+        C = np.zeros((6, 6))
+        C[0:3, 0:3] = self.P[VEL, VEL]
+        rate_var = np.square(self.params.gyro_sigma_rad_s)
+        if self.layout.has_bias:
+            rate_var = rate_var + np.diagonal(self.P)[10:13]
+        C[3:6, 3:6] = np.diag(rate_var)
+        return C

@@ -1,0 +1,42 @@
+"""Magnetometer yaw: tilt-compensated heading ((2.7), (2.8)) observed as the quaternion's yaw (2.16).
+
+``h(q) = atan2(2(q_x q_y + q_w q_z), q_w² + q_x² − q_y² − q_z²)``; innovations are wrapped to ±π.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from estimator.params import FilterParams
+from estimator.quaternion import yaw_from_quat
+from estimator.state import Q_W
+
+
+def yaw_from_magnetometer(mag_frd: np.ndarray, roll_rad: float, pitch_rad: float, declination_rad: float) -> float:
+    """True heading from a body-frame field vector and the current roll and pitch, rad (2.7)/(2.8)."""
+    hx, hy, hz = (float(v) for v in mag_frd)
+    sr, cr = math.sin(roll_rad), math.cos(roll_rad)
+    sp, cp = math.sin(pitch_rad), math.cos(pitch_rad)
+    mx = hx * cp + hy * sr * sp + hz * cr * sp
+    my = hy * cr - hz * sr
+    return math.atan2(-my, mx) + declination_rad
+
+
+def predict(x: np.ndarray) -> np.ndarray:
+    return np.array([yaw_from_quat(x[Q_W:Q_W + 4])])
+
+
+def jacobian(x: np.ndarray, n: int) -> np.ndarray:
+    w, qx, qy, qz = x[Q_W:Q_W + 4]
+    num, den = 2 * (qx * qy + w * qz), w * w + qx * qx - qy * qy - qz * qz
+    dnum = 2 * np.array([qz, qy, qx, w])
+    dden = 2 * np.array([w, qx, -qy, -qz])
+    H = np.zeros((1, n))
+    H[0, Q_W:Q_W + 4] = (den * dnum - num * dden) / (num * num + den * den)
+    return H
+
+
+def noise(params: FilterParams) -> np.ndarray:
+    return np.array([[params.mag_yaw_sigma_rad ** 2]])
