@@ -236,6 +236,9 @@ class Ekf:
         if wrap:
             y = np.array([wrap_pi(float(v)) for v in y])
         HP, S = kalman.innovation_covariance(self.P, H, R)
+        if not (math.isfinite(float(S.sum())) and np.diagonal(S).min() > 0.0):
+            self._divergence_reset(f"{sensor} update diverged: innovation variance not positive")
+            return self._refuse(sensor, t_us, z, "diverged")
         S_inv = kalman.small_inverse(S)
         threshold = chi2_threshold(self.params.gate_sigma if self.options.gate else 5.0, len(z))
         ratio = kalman.nis(y, S_inv) / threshold

@@ -1,0 +1,97 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from estimator.predict import Propagator, process_noise_diag, propagate, propagate_state_and_jacobians
+from estimator.quaternion import euler_from_quat, quat_from_euler
+from estimator.state import BIAS, THESIS
+from tests.estimator.helpers import DT, REST_ACCEL, G, numeric_jacobian, random_state
+
+LAYOUTS = [THESIS, BIAS]
+
+
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dt=st.sampled_from([DT, 0.01, 0.05]))
+def test_A_and_W_against_central_differences(layout, seed, dt):
+    rng = np.random.default_rng(seed)
+    x0 = random_state(rng, layout.size)
+    gyro, accel = rng.normal(size=3) * 2.0, rng.normal(size=3) * 5.0 + REST_ACCEL
+    _, A, W = propagate_state_and_jacobians(x0, gyro, accel, dt, layout)
+
+    def f_x(x):
+        return propagate_state_and_jacobians(x, gyro, accel, dt, layout)[0]
+
+    np.testing.assert_allclose(A, numeric_jacobian(f_x, x0), rtol=1e-6, atol=1e-8)
+
+    def f_w(w):  # IMU noise enters as u + w; bias random-walk steps add to the next biases
+        x_next = propagate_state_and_jacobians(x0, gyro + w[3:6], accel + w[0:3], dt, layout)[0]
+        if layout.has_bias:
+            x_next[10:16] += w[6:12]
+        return x_next
+
+    np.testing.assert_allclose(W, numeric_jacobian(f_w, np.zeros(W.shape[1])), rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+def test_propagator_equals_the_plain_function(layout):
+    rng = np.random.default_rng(7)
+    x = random_state(rng, layout.size)
+    M = rng.normal(size=(layout.size, layout.size))
+    P = M @ M.T + np.eye(layout.size)
+    q = process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, layout)
+    prop = Propagator(layout)
+    prop.set_noise(q)
+    for _ in range(5):
+        gyro, accel = rng.normal(size=3), rng.normal(size=3) + REST_ACCEL
+        xs, P_fast = prop.step(x, P, gyro.tolist(), accel.tolist(), DT)
+        x_ref, P_ref = propagate(x, P, gyro, accel, DT, q, layout)
+        np.testing.assert_allclose(xs, x_ref, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(P_fast, P_ref, rtol=1e-13, atol=1e-13)
+        x, P = x_ref, P_ref
+
+
+def _run(layout, gyro, accel, seconds, x0=None):
+    x = np.zeros(layout.size) if x0 is None else x0.copy()
+    if x0 is None:
+        x[6] = 1.0
+    P = np.eye(layout.size)
+    q = np.zeros(12 if layout.has_bias else 6)
+    for _ in range(round(seconds / DT)):
+        x, P = propagate(x, P, np.asarray(gyro, float), np.asarray(accel, float), DT, q, layout)
+    return x
+
+
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+def test_sixty_seconds_at_rest_change_nothing(layout):
+    """The sign convention at rest: specific force −g on z cancels gⁿ = +g (SPEC.md §3)."""
+    x0 = np.zeros(layout.size)
+    x0[2], x0[6] = -0.7, 1.0
+    x = _run(layout, [0, 0, 0], REST_ACCEL, 60.0, x0)
+    np.testing.assert_allclose(x[0:6], [0, 0, -0.7, 0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(x[6:10], [1, 0, 0, 0], atol=1e-9)
+
+
+def test_constant_rate_integrates_the_right_angle():
+    rate = 0.5  # rad/s about body z, level: pure yaw
+    x = _run(THESIS, [0, 0, rate], REST_ACCEL, 4.0)
+    yaw = euler_from_quat(x[6:10])[2]
+    assert yaw == pytest.approx(rate * round(4.0 / DT) * DT, abs=1e-9)
+    # about body x while yawed 90°: still a roll about the body axis
+    x0 = np.zeros(10)
+    x0[6:10] = quat_from_euler(0, 0, math.pi / 2)
+    x = _run(THESIS, [0.2, 0, 0], [0, 0, 0], 2.0, x0)
+    np.testing.assert_allclose(euler_from_quat(x[6:10]), [0.2 * round(2.0 / DT) * DT, 0, math.pi / 2], atol=1e-9)
+
+
+def test_constant_acceleration_gives_the_right_velocity_and_position():
+    steps = round(3.0 / DT)
+    x = _run(THESIS, [0, 0, 0], [1.5, 0, -G], steps * DT)
+    t = steps * DT
+    assert x[3] == pytest.approx(1.5 * t, abs=1e-9)
+    # p uses the velocity before each step (2.13): p_k = a dt² k(k−1)/2
+    assert x[0] == pytest.approx(1.5 * DT * DT * steps * (steps - 1) / 2, abs=1e-9)
+    np.testing.assert_allclose(x[[1, 2, 4, 5]], 0, atol=1e-9)
