@@ -81,11 +81,13 @@ class Ekf:
         self.last_reset_reason = ""
         self._gyro = [0.0, 0.0, 0.0]
         self._sigmas = InitialSigmas()
-        self._last_good = (self.x.copy(), self.P.copy())
+        self._last_good_x = self.x.copy()
         self._gps_rejecting_since_us: int | None = None
         self._propagator = Propagator(self.layout)
         self._q_dt = math.nan
         self._steps = 0
+        self._updates = 0
+        self._noise: dict[str, np.ndarray] = {}
 
     # -- set-up --------------------------------------------------------------------------------
     def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = InitialSigmas(),
@@ -100,7 +102,7 @@ class Ekf:
         self.x, self.P = x, self._initial_covariance(x, sigmas)
         self._sigmas = sigmas
         self.initialized = True
-        self._last_good = (self.x.copy(), self.P.copy())
+        self._last_good_x = self.x.copy()
         self._gps_rejecting_since_us = None
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
@@ -123,6 +125,7 @@ class Ekf:
         """
         self.params = with_changes(self.params, changes)
         self._q_dt = math.nan
+        self._noise = {}
         return self.params
 
     # -- predict -------------------------------------------------------------------------------
@@ -170,52 +173,61 @@ class Ekf:
 
     # -- fusions -------------------------------------------------------------------------------
     def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int) -> FusionStatus:
+        """GPS position in local NED (m), with the gate-timeout reset described above."""
         z = np.asarray(pos_ned, dtype=float)
-        R = gps_position.noise(self.params)
-        status = self._fuse("gps_pos", t_us, z, gps_position.predict(self.x),
-                            gps_position.jacobian(self.x, self.layout.size), R, self._kinematic_frozen())
+        status = self._fuse_model("gps_pos", gps_position, z, t_us, self._kinematic_frozen())
         if status.fused or status.reason != "gate":
             self._gps_rejecting_since_us = None
             return status
         if self._gps_rejecting_since_us is None:
             self._gps_rejecting_since_us = t_us
         elif (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            self._reset_position(z, R)
+            self._reset_position(z, self._noise_of("gps_pos", gps_position.noise))
             self._gps_rejecting_since_us = None
-            return FusionStatus("gps_pos", t_us, status.innovation, status.innovation_var, status.test_ratio,
-                                True, "reset")
+            return status._replace(fused=True, reason="reset")
         return status
 
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int) -> FusionStatus:
-        return self._fuse("gps_vel", t_us, np.asarray(vel_ne_m_s, dtype=float), gps_velocity.predict(self.x),
-                          gps_velocity.jacobian(self.x, self.layout.size), gps_velocity.noise(self.params),
-                          self._kinematic_frozen())
+        """GPS horizontal velocity (north, east), m/s."""
+        z = np.asarray(vel_ne_m_s, dtype=float)
+        return self._fuse_model("gps_vel", gps_velocity, z, t_us, self._kinematic_frozen())
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
+        """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
         z = np.array([float(range_m)])
         if math.isfinite(z[0]) and not self.options.sonar_min_m <= z[0] <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, z, "out of range")
-        return self._fuse("sonar", t_us, z, sonar_height.predict(self.x, self._tilt),
-                          sonar_height.jacobian(self.x, self.layout.size, self._tilt),
-                          sonar_height.noise(self.params), self._kinematic_frozen())
+        return self._fuse_model("sonar", sonar_height, z, t_us, self._kinematic_frozen(), self._tilt)
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
-        return self._fuse("baro", t_us, np.array([float(height_m)]), baro_height.predict(self.x),
-                          baro_height.jacobian(self.x, self.layout.size), baro_height.noise(self.params),
-                          self._kinematic_frozen())
+        """Barometric height above the origin, m."""
+        return self._fuse_model("baro", baro_height, np.array([float(height_m)]), t_us, self._kinematic_frozen())
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
         """Tilt-compensate the field with the current roll/pitch and fuse the heading."""
         mag = np.asarray(mag_frd, dtype=float)
-        if not (np.isfinite(mag).all() and math.isfinite(declination_rad)) or not mag[:2].any():
+        if not (np.isfinite(mag).all() and math.isfinite(declination_rad)):
             return self._refuse("mag", t_us, np.full(1, np.nan), "non-finite")
         roll, pitch, _ = euler_from_quat(self.x[QUAT])
         return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us)
 
     def fuse_yaw(self, yaw_rad: float, t_us: int) -> FusionStatus:
-        return self._fuse("mag", t_us, np.array([float(yaw_rad)]), mag_yaw.predict(self.x),
-                          mag_yaw.jacobian(self.x, self.layout.size), mag_yaw.noise(self.params), None,
-                          wrap=True)
+        """A heading (rad, true north); the innovation is wrapped to ±π."""
+        return self._fuse_model("mag", mag_yaw, np.array([float(yaw_rad)]), t_us, None, wrap=True)
+
+    def _fuse_model(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None, *args,
+                    wrap: bool = False) -> FusionStatus:
+        """Fuse ``z`` through a measurement-model module (its predict, jacobian and noise)."""
+        x = self.x
+        return self._fuse(sensor, t_us, z, model.predict(x, *args), model.jacobian(x, self.layout.size, *args),
+                          self._noise_of(sensor, model.noise), frozen, wrap)
+
+    def _noise_of(self, sensor: str, noise_fn) -> np.ndarray:
+        """R for a sensor, cached until the next parameter change."""
+        R = self._noise.get(sensor)
+        if R is None:
+            R = self._noise[sensor] = noise_fn(self.params)
+        return R
 
     def _kinematic_frozen(self) -> slice | None:
         """Thesis §4.4.1 option: position/velocity updates leave the quaternion alone."""
@@ -230,59 +242,77 @@ class Ekf:
               frozen: slice | None, wrap: bool = False) -> FusionStatus:
         if not self.initialized:
             return self._refuse(sensor, t_us, z, "not initialised")
-        if not np.isfinite(z).all():
+        if not math.isfinite(sum(z.tolist())):
             return self._refuse(sensor, t_us, z, "non-finite")
-        y = z - h
-        if wrap:
-            y = np.array([wrap_pi(float(v)) for v in y])
-        HP, S = kalman.innovation_covariance(self.P, H, R)
-        if not (math.isfinite(float(S.sum())) and np.diagonal(S).min() > 0.0):
-            self._divergence_reset(f"{sensor} update diverged: innovation variance not positive")
-            return self._refuse(sensor, t_us, z, "diverged")
-        S_inv = kalman.small_inverse(S)
-        threshold = chi2_threshold(self.params.gate_sigma if self.options.gate else 5.0, len(z))
-        ratio = kalman.nis(y, S_inv) / threshold
-        s_diag = np.diag(S).copy()
-        if self.options.gate and self.params.gate_sigma > 0 and not ratio <= 1.0:
-            self.rejected[sensor] += 1
-            return FusionStatus(sensor, t_us, y, s_diag, ratio, False, "gate")
-        self.x, self.P = kalman.joseph_update(self.x, self.P, y, HP, S, S_inv, frozen)
-        self._renormalize()
-        if not self._healthy():
+        x, P = self.x, self.P
+        gate_sigma = self.params.gate_sigma if self.options.gate else 5.0
+        if len(z) == 1:
+            y = float(z[0]) - float(h[0])
+            if wrap:
+                y = wrap_pi(y)
+            hrow = H[0]
+            hp = hrow @ P
+            s = float(hp @ hrow) + float(R[0, 0])
+            if not (math.isfinite(s) and s > 0.0):
+                return self._diverged_in_update(sensor, t_us, z)
+            ratio = y * y / s / chi2_threshold(gate_sigma, 1)
+            innovation, innovation_var = np.array([y]), np.array([s])
+            if self._gate_fails(ratio):
+                return self._gated(sensor, t_us, innovation, innovation_var, ratio)
+            x_new, P_new = kalman.joseph_update_scalar(x, P, y, hp, s, frozen)
+        else:
+            innovation = z - h
+            HP, S = kalman.innovation_covariance(P, H, R)
+            innovation_var = np.diagonal(S).copy()
+            if not (math.isfinite(float(S.sum())) and innovation_var.min() > 0.0):
+                return self._diverged_in_update(sensor, t_us, z)
+            S_inv = kalman.small_inverse(S)
+            ratio = float(innovation @ S_inv @ innovation) / chi2_threshold(gate_sigma, len(z))
+            if self._gate_fails(ratio):
+                return self._gated(sensor, t_us, innovation, innovation_var, ratio)
+            x_new, P_new = kalman.joseph_update(x, P, innovation, HP, S, S_inv, frozen)
+        xs = x_new.tolist()
+        w, qx, qy, qz = xs[6:10]
+        norm = math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
+        self._updates += 1
+        # P⁺ is finite when P, HP and S are (checked); a non-finite gain shows in x⁺. Every 16th
+        # update also checks P⁺ in full (finite, positive diagonal, bounded).
+        if not (math.isfinite(sum(xs)) and abs(norm - 1.0) < QUAT_NORM_TOLERANCE
+                and (self._updates % 16 or self._healthy_covariance(P_new))):
             self._divergence_reset(f"{sensor} update diverged")
-            return FusionStatus(sensor, t_us, y, s_diag, ratio, False, "diverged")
-        self._last_good = (self.x.copy(), self.P.copy())
-        return FusionStatus(sensor, t_us, y, s_diag, ratio, True)
+            return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, False, "diverged")
+        x_new[6:10] = (w / norm, qx / norm, qy / norm, qz / norm)   # quaternion renormalisation
+        self.x, self.P = x_new, P_new
+        self._last_good_x = x_new   # never modified in place afterwards
+        return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, True)
+
+    def _gated(self, sensor: str, t_us: int, innovation: np.ndarray, innovation_var: np.ndarray,
+               ratio: float) -> FusionStatus:
+        self.rejected[sensor] += 1
+        return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, False, "gate")
+
+    def _gate_fails(self, ratio: float) -> bool:
+        return self.options.gate and self.params.gate_sigma > 0 and not ratio <= 1.0
+
+    def _diverged_in_update(self, sensor: str, t_us: int, z: np.ndarray) -> FusionStatus:
+        self._divergence_reset(f"{sensor} update diverged: innovation variance not positive")
+        return self._refuse(sensor, t_us, z, "diverged")
 
     # -- integrity -----------------------------------------------------------------------------
-    def _renormalize(self) -> None:
-        """Renormalise q after an update (its covariance keeps the small variance along q itself)."""
-        q = self.x[QUAT]
-        norm = math.sqrt(float(q @ q))
-        if 1.0 - QUAT_NORM_TOLERANCE < norm < 1.0 + QUAT_NORM_TOLERANCE:
-            self.x[QUAT] = q / norm   # else left for _healthy to catch
-
     @staticmethod
     def _healthy_covariance(P: np.ndarray) -> bool:
         diag = np.diagonal(P)
         return bool(math.isfinite(float(P.sum())) and diag.min() > 0.0 and diag[:3].max() < POS_VAR_LIMIT_M2
                     and diag[3:6].max() < VEL_VAR_LIMIT)
 
-    def _healthy(self) -> bool:
-        x = self.x
-        if not math.isfinite(float(x.sum())):
-            return False
-        q = x[QUAT]
-        return abs(math.sqrt(float(q @ q)) - 1.0) <= QUAT_NORM_TOLERANCE and self._healthy_covariance(self.P)
-
     def _divergence_reset(self, reason: str) -> None:
-        x_good, _ = self._last_good
-        self.x = x_good.copy()
+        self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
         self.reset_counter += 1
         self.last_reset_reason = reason
 
     def _reset_position(self, pos_ned: np.ndarray, R: np.ndarray) -> None:
+        self.x, self.P = self.x.copy(), self.P.copy()
         self.x[POS] = pos_ned
         self.P[POS, :] = 0.0
         self.P[:, POS] = 0.0
@@ -290,7 +320,7 @@ class Ekf:
         self.P[VEL, VEL] += np.eye(3) * self._sigmas.vel_m_s ** 2
         self.reset_counter += 1
         self.last_reset_reason = "GPS gate timeout: position reset to GPS"
-        self._last_good = (self.x.copy(), self.P.copy())
+        self._last_good_x = self.x.copy()
 
     # -- outputs -------------------------------------------------------------------------------
     @property

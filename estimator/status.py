@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True, slots=True)
-class FusionStatus:
-    """Outcome of one measurement update.
+class FusionStatus(NamedTuple):
+    """Outcome of one measurement update (a NamedTuple: immutable and cheap to build).
 
     Attributes
     ----------
