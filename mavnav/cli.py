@@ -23,7 +23,7 @@ COMMANDS: dict[str, tuple[str | None, str]] = {
     "plot": (None, "the thesis's figure set from a .tlog"),
     "params": (None, "list the estimator's parameter schema"),
     "config": ("config_cmd", "check a configuration file"),
-    "sonar-address": (None, "change the MB1242's I2C address"),
+    "sonar-address": ("sonar_address_cmd", "change the MB1242's I2C address (asks for confirmation)"),
 }
 
 

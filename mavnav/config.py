@@ -78,6 +78,7 @@ class EstimatorConfig:
     gate: bool = setting(True, doc="chi-square innovation gate; false reproduces the thesis")
     update_attitude: bool = setting(True, doc="false: position/velocity updates leave q alone (§4.4.1)")
     declination_deg: float = setting(0.0, min=-180.0, max=180.0, unit="deg")
+    declination_from_wmm: bool = setting(False, doc="take the declination from the WMM at the first fix instead")
     mag_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
     baro_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
     origin: OriginConfig | None = None

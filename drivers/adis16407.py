@@ -1,0 +1,214 @@
+"""Analog Devices ADIS16407 10-DOF IMU on SPI (thesis §4.2.2, SPEC.md §2).
+
+The register map is data; :func:`decode` (words → sample) is a pure function; the
+:class:`Adis16407` driver owns the bus transactions and the sample accounting (repeated samples
+dropped by the ND flag, lost samples counted from the read intervals, read jitter).
+
+Facts (ADI datasheet / FAQ as digested in SPEC.md; the 16407 map is the 16405's with every
+address above 0x14 shifted by +4 for the two barometer registers):
+
+- SPI mode 3, ≤ 1 MHz SCLK, 16-bit frames, CS released between frames with a ≥ 9 µs stall.
+- Read: send ``addr << 8``; the register arrives during the *next* frame (pipelined).
+- Write: ``(0x80 | addr) << 8 | byte``, one byte per frame (low byte at addr, high at addr+1).
+- Output words: bit 15 ND (new data since last read), bit 14 EA (alarm: read DIAG_STAT).
+  (The Linux adis16400 driver calls both flags bit 14 — a bug; it does not support the 16407.)
+- PROD_ID (0x56) reads 0x4017. Soft reset: 0x80 into GLOB_CMD (0x42); wait ≥ 300 ms.
+- SMPL_PRD (0x3A) = 0x01: 819.2 Hz. SENS_AVG (0x3C): [10:8] gyro range, [2:0] filter taps (0: off).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from drivers.buses import SpiBus
+from drivers.clock import Clock
+from drivers.samples import ImuSample
+
+STANDARD_GRAVITY_M_S2 = 9.80665   # mg → m/s² (the same g0 as estimator/conventions.py)
+
+
+class ImuError(RuntimeError):
+    """The IMU did not answer as an ADIS16407 (wrong PROD_ID, no response, failed configuration)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Register:
+    """An output register: address, data bits, signedness, scale per LSB and offset (SI units)."""
+
+    name: str
+    address: int
+    bits: int
+    signed: bool
+    scale: float
+    offset: float = 0.0
+    flags: bool = True   # ND/EA in bits 15/14
+
+
+GYRO_SCALE_RAD_S = {300: math.radians(0.05), 150: math.radians(0.025), 75: math.radians(0.0125)}
+GYRO_RANGE_BITS = {300: 0b100, 150: 0b010, 75: 0b001}     # SENS_AVG[10:8]
+ACCEL_M_S2_PER_LSB = 3.333e-3 * STANDARD_GRAVITY_M_S2      # 3.333 mg/LSB, ±18 g
+MAG_GAUSS_PER_LSB = 0.5e-3                                 # 0.5 mgauss/LSB
+BARO_PA_PER_LSB = 0.08 * 100.0                             # 0.08 mbar/LSB (BARO_OUT)
+BARO_LOW_PA_PER_LSB = 0.0003125 * 100.0                    # BARO_OUTL upper byte (0.08/256 mbar)
+TEMP_C_PER_LSB = 0.136                                     # 12-bit, 0 LSB = 25 °C
+SUPPLY_V_PER_LSB = 2.418e-3
+
+FLASH_CNT, SUPPLY_OUT, XGYRO_OUT, YGYRO_OUT, ZGYRO_OUT = 0x00, 0x02, 0x04, 0x06, 0x08
+XACCL_OUT, YACCL_OUT, ZACCL_OUT = 0x0A, 0x0C, 0x0E
+XMAGN_OUT, YMAGN_OUT, ZMAGN_OUT = 0x10, 0x12, 0x14
+BARO_OUT, BARO_OUTL, TEMP_OUT = 0x16, 0x18, 0x1A
+MSC_CTRL, SMPL_PRD, SENS_AVG, DIAG_STAT, GLOB_CMD, PROD_ID = 0x38, 0x3A, 0x3C, 0x40, 0x42, 0x56
+PRODUCT_ID = 0x4017
+SOFT_RESET = 0x80
+RESET_WAIT_US = 300_000
+SAMPLE_RATE_HZ = 819.2
+ND_BIT, EA_BIT = 0x8000, 0x4000
+
+
+def output_registers(gyro_range_dps: int) -> tuple[Register, ...]:
+    """The output registers in read order, with the gyro scale of the chosen range."""
+    g = GYRO_SCALE_RAD_S[gyro_range_dps]
+    # BARO_OUT/BARO_OUTL layout (uncertain, SPEC.md §1): taken as 16-bit unsigned words without
+    # flags, BARO_OUTL's fraction in its upper byte.
+    return (
+        Register("XGYRO_OUT", XGYRO_OUT, 14, True, g), Register("YGYRO_OUT", YGYRO_OUT, 14, True, g),
+        Register("ZGYRO_OUT", ZGYRO_OUT, 14, True, g),
+        Register("XACCL_OUT", XACCL_OUT, 14, True, ACCEL_M_S2_PER_LSB),
+        Register("YACCL_OUT", YACCL_OUT, 14, True, ACCEL_M_S2_PER_LSB),
+        Register("ZACCL_OUT", ZACCL_OUT, 14, True, ACCEL_M_S2_PER_LSB),
+        Register("XMAGN_OUT", XMAGN_OUT, 14, True, MAG_GAUSS_PER_LSB),
+        Register("YMAGN_OUT", YMAGN_OUT, 14, True, MAG_GAUSS_PER_LSB),
+        Register("ZMAGN_OUT", ZMAGN_OUT, 14, True, MAG_GAUSS_PER_LSB),
+        Register("BARO_OUT", BARO_OUT, 16, False, BARO_PA_PER_LSB, flags=False),
+        Register("BARO_OUTL", BARO_OUTL, 16, False, BARO_LOW_PA_PER_LSB / 256.0, flags=False),
+        Register("TEMP_OUT", TEMP_OUT, 12, True, TEMP_C_PER_LSB, 25.0),
+        Register("SUPPLY_OUT", SUPPLY_OUT, 14, False, SUPPLY_V_PER_LSB),
+    )
+
+
+def register_value(reg: Register, word: int) -> float:
+    """One word → SI value: mask the data bits, two's complement if signed, × scale + offset."""
+    raw = word & ((1 << reg.bits) - 1)
+    if reg.signed and raw & (1 << (reg.bits - 1)):
+        raw -= 1 << reg.bits
+    return raw * reg.scale + reg.offset
+
+
+def alarm_flag(words: Sequence[int], regs: Sequence[Register]) -> bool:
+    """EA set in any output word that carries flags."""
+    return any(w & EA_BIT for r, w in zip(regs, words, strict=True) if r.flags)
+
+
+def decode(words: Sequence[int], t_us: int, gyro_range_dps: int, diag_stat: int = 0) -> ImuSample:
+    """Pure decode of the output words (in :func:`output_registers` order) into a sample."""
+    regs = output_registers(gyro_range_dps)
+    v = [register_value(r, w) for r, w in zip(regs, words, strict=True)]
+    alarm = alarm_flag(words, regs)
+    return ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), v[9] + v[10], v[11],
+                     v[12], alarm, diag_stat if alarm else 0)
+
+
+def write_frames(address: int, value: int) -> tuple[int, int]:
+    """The two write frames that set a 16-bit register (low byte first)."""
+    return ((0x80 | address) << 8) | (value & 0xFF), ((0x80 | (address + 1)) << 8) | ((value >> 8) & 0xFF)
+
+
+@dataclass
+class ImuStats:
+    """Acquisition health (the thesis's ch. 5 problem: uncontrolled intervals, repeated and lost)."""
+
+    delivered: int = 0
+    repeated: int = 0
+    lost: int = 0
+    alarms: int = 0
+    interval_mean_us: float = 0.0
+    interval_m2: float = 0.0
+    interval_max_us: int = 0
+
+    @property
+    def jitter_us(self) -> float:
+        """Standard deviation of the interval between delivered samples, µs."""
+        n = self.delivered - 1
+        return math.sqrt(self.interval_m2 / n) if n > 1 else 0.0
+
+
+class Adis16407:
+    """Driver for one ADIS16407 on an injected SPI bus.
+
+    Parameters
+    ----------
+    bus : SpiBus, opened in mode 3 at ≤ 1 MHz (see :func:`drivers.linux.open_spi`)
+    clock : Clock with ``now_us`` and ``sleep_until_us`` (start-up waits only)
+    gyro_range_dps : 75, 150 or 300
+    """
+
+    def __init__(self, bus: SpiBus, clock: Clock, gyro_range_dps: int = 300) -> None:
+        if gyro_range_dps not in GYRO_SCALE_RAD_S:
+            raise ValueError(f"gyro range {gyro_range_dps} deg/s: expected 75, 150 or 300")
+        self._bus = bus
+        self._clock = clock
+        self.gyro_range_dps = gyro_range_dps
+        self._registers = output_registers(gyro_range_dps)
+        self._read_frames = [r.address << 8 for r in self._registers] + [FLASH_CNT << 8]   # last frame: a dummy read
+        self.stats = ImuStats()
+        self._last_t_us: int | None = None
+        self._period_us = 1e6 / SAMPLE_RATE_HZ
+
+    def read_register(self, address: int) -> int:
+        self._bus.transfer16(address << 8)
+        return self._bus.transfer16(0x0000)
+
+    def write_register(self, address: int, value: int) -> None:
+        for frame in write_frames(address, value):
+            self._bus.transfer16(frame)
+
+    def start(self) -> None:
+        """Check the chip id, soft-reset, configure 819.2 Hz, no averaging, gyro range; verify."""
+        self._check_product_id("at start")
+        self._bus.transfer16(((0x80 | GLOB_CMD) << 8) | SOFT_RESET)
+        self._clock.sleep_until_us(self._clock.now_us() + RESET_WAIT_US)
+        self._check_product_id("after reset")
+        self._bus.transfer16(((0x80 | SMPL_PRD) << 8) | 0x01)   # 0xBA01 (not the thesis's 0xBB00)
+        sens_avg = GYRO_RANGE_BITS[self.gyro_range_dps] << 8
+        self.write_register(SENS_AVG, sens_avg)
+        smpl, avg = self.read_register(SMPL_PRD), self.read_register(SENS_AVG)
+        if smpl & 0xFF != 0x01 or avg & 0x0707 != sens_avg:
+            raise ImuError(f"ADIS16407 configuration did not stick: SMPL_PRD={smpl:#06x}, SENS_AVG={avg:#06x}")
+
+    def _check_product_id(self, when: str) -> None:
+        product = self.read_register(PROD_ID)
+        if product != PRODUCT_ID:
+            hint = " (no response: check wiring, 5 V on the Shifter, SPI mode 3)" if product in (0, 0xFFFF) else ""
+            raise ImuError(f"ADIS16407 {when}: PROD_ID reads {product:#06x}, expected {PRODUCT_ID:#06x}{hint}")
+
+    def read(self) -> ImuSample | None:
+        """Read one output set; None if it is a repeat of the last one (ND clear)."""
+        t_us = self._clock.now_us()
+        frames = self._read_frames
+        transfer = self._bus.transfer16
+        transfer(frames[0])
+        words = [transfer(f) for f in frames[1:]]
+        if not words[0] & ND_BIT:
+            self.stats.repeated += 1
+            return None
+        diag = 0
+        if alarm_flag(words, self._registers):
+            diag = self.read_register(DIAG_STAT)
+            self.stats.alarms += 1
+        self._account(t_us)
+        return decode(words, t_us, self.gyro_range_dps, diag)
+
+    def _account(self, t_us: int) -> None:
+        s = self.stats
+        s.delivered += 1
+        if self._last_t_us is not None:
+            interval = t_us - self._last_t_us
+            s.lost += max(0, round(interval / self._period_us) - 1)
+            s.interval_max_us = max(s.interval_max_us, interval)
+            n = s.delivered - 1
+            delta = interval - s.interval_mean_us
+            s.interval_mean_us += delta / n
+            s.interval_m2 += delta * (interval - s.interval_mean_us)
+        self._last_t_us = t_us

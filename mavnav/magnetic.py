@@ -1,0 +1,32 @@
+"""The Earth's magnetic field from the World Magnetic Model (pygeomag, WMM2025 coefficients).
+
+Used for the declination when ``estimator.declination_from_wmm`` is on, and by the simulator for
+the true field. pygeomag reads its coefficient file when the model is built, so build one
+:class:`EarthField` and keep it (no work at import time).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+NT_PER_GAUSS = 1e5
+
+
+@dataclass(frozen=True, slots=True)
+class FieldAt:
+    declination_rad: float
+    field_ned_gauss: tuple[float, float, float]
+
+
+class EarthField:
+    def __init__(self, coefficients: str = "wmm/WMM_2025.COF") -> None:
+        from pygeomag import GeoMag
+
+        self._model = GeoMag(coefficients_file=coefficients)
+
+    def at(self, lat_deg: float, lon_deg: float, alt_m: float, decimal_year: float) -> FieldAt:
+        """Declination and field vector (north, east, down) in gauss at a place and time."""
+        r = self._model.calculate(glat=lat_deg, glon=lon_deg, alt=alt_m / 1000.0, time=decimal_year,
+                                  allow_date_outside_lifespan=True)
+        return FieldAt(math.radians(r.d), (r.x / NT_PER_GAUSS, r.y / NT_PER_GAUSS, r.z / NT_PER_GAUSS))

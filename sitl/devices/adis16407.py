@@ -1,0 +1,136 @@
+"""Register-level fake ADIS16407 implementing :class:`drivers.buses.SpiBus`.
+
+It speaks the chip's SPI protocol: pipelined 16-bit reads (the value of the register addressed
+in one frame comes back in the next), byte write frames, PROD_ID 0x4017, soft reset through
+GLOB_CMD with a 300 ms busy time, ND/EA flags on the output words (ND cleared by reading that
+register), DIAG_STAT. Strict like the wire: a frame during reset, a wrong SPI mode or clock,
+an odd or unknown address, or a write to a read-only register raises BusProtocolError.
+
+The caller (SITL, tests) supplies the physical values with :meth:`latch`, once per internal
+sample; the encoder mirrors the driver's decoder (same register map, quantised to the LSB and
+saturated at full scale).
+"""
+
+from __future__ import annotations
+
+import math
+
+from drivers import adis16407 as chip
+from drivers.buses import BusProtocolError
+from drivers.clock import Clock
+
+WRITABLE = {chip.MSC_CTRL, chip.MSC_CTRL + 1, chip.SMPL_PRD, chip.SMPL_PRD + 1, chip.SENS_AVG,
+            chip.SENS_AVG + 1, chip.GLOB_CMD, chip.GLOB_CMD + 1}
+START_UP_US = 210_000
+
+
+class FakeAdis16407:
+    """The chip behind its SPI bus. Set ``mode`` / ``max_speed_hz`` as the opener would."""
+
+    def __init__(self, clock: Clock, mode: int = 3, max_speed_hz: int = 1_000_000, powered_at_us: int | None = None):
+        self._clock = clock
+        self.mode = mode
+        self.max_speed_hz = max_speed_hz
+        self.disconnected = False        # MISO floating high: every frame reads 0xFFFF
+        self._busy_until_us = (clock.now_us() if powered_at_us is None else powered_at_us) + START_UP_US
+        self._pending = 0
+        self.frames = 0
+        self._regs: dict[int, int] = {}
+        self._power_on_defaults()
+        self.alarm_bits = 0              # DIAG_STAT bits to report (EA set while nonzero)
+        self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
+        self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
+
+    def _power_on_defaults(self) -> None:
+        outputs = {r.address: 0 for r in chip.output_registers(300)}
+        self._regs = {**outputs, chip.FLASH_CNT: 0x0010, chip.PROD_ID: chip.PRODUCT_ID, chip.SMPL_PRD: 0x0001,
+                      chip.SENS_AVG: 0x0402, chip.MSC_CTRL: 0x0006, chip.DIAG_STAT: 0, chip.GLOB_CMD: 0}
+
+    @property
+    def gyro_range_dps(self) -> int:
+        bits = (self._regs[chip.SENS_AVG] >> 8) & 0x7
+        return {v: k for k, v in chip.GYRO_RANGE_BITS.items()}.get(bits, 300)
+
+    @property
+    def sample_period_us(self) -> float:
+        """From SMPL_PRD: t_s = t_b (N_s + 1), t_b = 0.61035 ms (bit 7 clear) or 18.921 ms."""
+        smpl = self._regs[chip.SMPL_PRD]
+        base = 18921.0 if smpl & 0x80 else 610.35
+        return base * ((smpl & 0x7F) + 1)
+
+    @property
+    def averaging_taps(self) -> int:
+        return 1 << (self._regs[chip.SENS_AVG] & 0x7)
+
+    def transfer16(self, word: int) -> int:
+        if self.mode != 3:
+            raise BusProtocolError(f"ADIS16407: SPI mode {self.mode}; the chip needs mode 3 (CPOL=1, CPHA=1)")
+        if self.max_speed_hz > 1_000_000:
+            raise BusProtocolError(f"ADIS16407: SCLK {self.max_speed_hz} Hz above 1 MHz (normal mode)")
+        if not 0 <= word <= 0xFFFF:
+            raise BusProtocolError(f"ADIS16407: frame {word!r} is not 16 bits")
+        if self.disconnected:
+            return 0xFFFF
+        if self._clock.now_us() < self._busy_until_us:
+            raise BusProtocolError("ADIS16407: SPI frame during start-up or reset (wait 300 ms)")
+        self.frames += 1
+        out, self._pending = self._pending, 0
+        address = (word >> 8) & 0x7F
+        if word & 0x8000:
+            self._write(address, word & 0xFF)
+            return out
+        if address % 2 or address not in self._regs:
+            raise BusProtocolError(f"ADIS16407: read of unknown register {address:#04x}")
+        self._pending = self._read(address)
+        return out
+
+    def _read(self, address: int) -> int:
+        value = self._regs[address]
+        if address == chip.DIAG_STAT:
+            self._regs[address] = 0          # reading DIAG_STAT clears it
+            self.alarm_bits = 0
+        elif address in self._flagged:
+            self._regs[address] = value & ~chip.ND_BIT
+            if self.alarm_bits:
+                value |= chip.EA_BIT
+        return value
+
+    def _write(self, address: int, byte: int) -> None:
+        if address not in WRITABLE:
+            raise BusProtocolError(f"ADIS16407: write to read-only or unknown address {address:#04x}")
+        if address == chip.GLOB_CMD:
+            if byte & chip.SOFT_RESET:
+                self._power_on_defaults()
+                self._busy_until_us = self._clock.now_us() + chip.RESET_WAIT_US
+            return
+        if address == chip.GLOB_CMD + 1:
+            return
+        word_address = address & ~1
+        old = self._regs[word_address]
+        self._regs[word_address] = (old & 0xFF00) | byte if address % 2 == 0 else (old & 0x00FF) | (byte << 8)
+
+    # -- physics in -------------------------------------------------------------------------------
+    def latch(self, gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa: float, temperature_c: float = 25.0,
+              supply_v: float = 5.0) -> None:
+        """Latch one internal sample into the output registers and set ND on each."""
+        regs = self._regs_by_range[self.gyro_range_dps]
+        values = [*gyro_rad_s, *accel_m_s2, *mag_gauss]
+        pressure_lsb = max(0.0, pressure_pa) / chip.BARO_PA_PER_LSB
+        baro_hi = min(int(pressure_lsb), 0xFFFF)
+        baro_lo = min(int(round((pressure_lsb - baro_hi) * 256)), 255) << 8
+        for reg, value in zip(regs[:9], values, strict=True):
+            self._regs[reg.address] = encode(reg, value) | chip.ND_BIT
+        self._regs[chip.BARO_OUT] = baro_hi
+        self._regs[chip.BARO_OUTL] = baro_lo
+        self._regs[chip.TEMP_OUT] = encode(regs[11], temperature_c) | chip.ND_BIT
+        self._regs[chip.SUPPLY_OUT] = encode(regs[12], supply_v) | chip.ND_BIT
+        if self.alarm_bits:
+            self._regs[chip.DIAG_STAT] |= self.alarm_bits
+
+
+def encode(reg: chip.Register, value: float) -> int:
+    """SI value → register data bits: quantise, saturate at full scale, two's complement."""
+    lo, hi = (-(1 << (reg.bits - 1)), (1 << (reg.bits - 1)) - 1) if reg.signed else (0, (1 << reg.bits) - 1)
+    raw = (value - reg.offset) / reg.scale
+    raw = 0 if math.isnan(raw) else max(lo, min(hi, round(raw)))
+    return raw & ((1 << reg.bits) - 1)
