@@ -63,3 +63,9 @@ class SteppedClock:
         """In simulation, sleeping is advancing the clock."""
         if t_us > self._t_us:
             self._t_us = int(t_us)
+
+
+def wall_time_us() -> int:
+    """UTC wall-clock time in µs. Only for MAVLink signing timestamps, which the protocol defines
+    from 2015-01-01 UTC; everything else uses a monotonic :class:`Clock`."""
+    return time.time_ns() // 1000

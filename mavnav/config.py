@@ -96,7 +96,9 @@ class MavlinkConfig:
     attitude_rate_hz: float = setting(50.0, min=0.0, max=100.0, unit="Hz")
     estimator_type: str = setting("VIO", choices=("VIO", "VISION", "NAIVE", "MOCAP", "LIDAR"))
     params_file: str = setting("params.toml")
-    signing_key_file: str = setting("", doc="32-byte key file; empty turns signing off")
+    signing_key_file: str = setting("", doc="32-byte key or passphrase file (mode 0600); empty: no signing")
+    signing_allow_radio: bool = setting(True, doc="with signing: still accept unsigned HEARTBEAT/RADIO_STATUS")
+    status_rate_hz: float = setting(10.0, min=1.0, max=100.0, unit="Hz", doc="health/heartbeat timer rate")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,75 @@
+"""Build complete objects from a config: estimator, pipeline, codec, links and the bridge.
+
+``build_bridge`` is shared by ``mavnav run`` (real buses) and ``mavnav sitl`` (fakes behind the
+same drivers), so both run the same wiring.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from drivers.clock import Clock, wall_time_us
+from estimator.ekf import Ekf, EkfOptions
+from estimator.geodesy import GeoOrigin
+from estimator.params import ParamError, param_schema
+from mavnav.bridge import Bridge, BridgeOptions
+from mavnav.config import Config, load_preset, preset_path, resolve_path
+from mavnav.mavlink import messages
+from mavnav.mavlink.codec import Codec, load_signing_key
+from mavnav.mavlink.param_store import load_values, save_values
+from mavnav.pipeline import Pipeline, PipelineOptions
+from mavnav.settings import ConfigError
+
+
+def build_ekf(config: Config) -> Ekf:
+    params = load_preset(preset_path(config), config.imu.sample_rate_hz)
+    e = config.estimator
+    return Ekf(EkfOptions(model=e.model, gate=e.gate, update_attitude=e.update_attitude,
+                          sonar_min_m=config.sonar.min_range_m, sonar_max_m=config.sonar.max_range_m), params)
+
+
+def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
+    e = config.estimator
+    origin = GeoOrigin(e.origin.lat_deg, e.origin.lon_deg, e.origin.alt_m) if e.origin else None
+    return Pipeline(ekf, PipelineOptions(declination_rad=math.radians(e.declination_deg), mag_rate_hz=e.mag_rate_hz,
+                                         baro_rate_hz=e.baro_rate_hz, origin=origin,
+                                         imu_period_s=1.0 / config.imu.sample_rate_hz,
+                                         declination_fn=declination_fn if e.declination_from_wmm else None))
+
+
+def build_codec(config: Config) -> Codec:
+    m = config.mavlink
+    key = load_signing_key(resolve_path(config, m.signing_key_file)) if m.signing_key_file else None
+    allow = frozenset({mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_RADIO_STATUS}
+                      if m.signing_allow_radio else ())
+    return Codec(m.system_id, m.component_id, key, wall_time_us() if key else 0, allow)
+
+
+def bridge_options(config: Config) -> BridgeOptions:
+    m = config.mavlink
+    frame = messages.FRAMES[messages.PROFILE_FRAME[m.profile]]
+    return BridgeOptions(m.system_id, m.component_id, frame, messages.ESTIMATOR_TYPES[m.estimator_type],
+                         m.odometry_rate_hz, m.attitude_rate_hz, m.forward, config.sonar.min_range_m,
+                         config.sonar.max_range_m)
+
+
+def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None) -> Bridge:
+    """The bridge with persisted parameters applied; a bad params file is a ConfigError."""
+    ekf = build_ekf(config)
+    pipeline = build_pipeline(config, ekf, declination_fn)
+    params_path = resolve_path(config, config.mavlink.params_file)
+    bridge = Bridge(pipeline, build_codec(config), clock, bridge_options(config), links,
+                    persist=lambda values: save_values(params_path, values))
+    stored = load_values(params_path)
+    known = {s.name for s in bridge.params.specs}
+    for name, value in stored.items():
+        if name not in known:
+            raise ConfigError(f"{params_path}: {name} = {value!r}: expected one of the parameters "
+                              f"({', '.join(s.name for s in param_schema())}, NAV_ODOM_HZ, NAV_ATT_HZ)")
+    try:
+        bridge.apply_params(stored)
+    except ParamError as exc:
+        raise ConfigError(f"{params_path}: {exc}") from None
+    return bridge

@@ -1,0 +1,1 @@
+"""The MAVLink side, in layers: links move bytes, the codec frames them, handlers map messages."""

@@ -1,0 +1,73 @@
+"""Outbound messages built from the estimator and sensors (pymavlink message objects).
+
+ODOMETRY (id 331, MAVLink 2 only): position NED in ``frame_id`` (LOCAL_FRD = 20 for ArduPilot,
+LOCAL_NED = 1 for PX4 — our NED axes are the same either way because yaw is referenced to true
+north), child BODY_FRD (12), velocity and body rates in the child frame, quaternion body → local
+normalised, variances (m², rad²) on the diagonal of the 21-element upper triangles,
+``reset_counter`` from the estimator, ``estimator_type`` VIO by default (PX4 refuses GPS/GPS_INS),
+``quality`` 0–100 from health (−1 only for a real failure, which ArduPilot never fuses).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
+
+from estimator.ekf import Ekf
+from estimator.quaternion import quat_to_dcm
+from mavnav.mavlink import convert
+
+FRAMES = {"LOCAL_FRD": mavlink2.MAV_FRAME_LOCAL_FRD, "LOCAL_NED": mavlink2.MAV_FRAME_LOCAL_NED}
+PROFILE_FRAME = {"ardupilot": "LOCAL_FRD", "px4": "LOCAL_NED"}
+ESTIMATOR_TYPES = {"VIO": mavlink2.MAV_ESTIMATOR_TYPE_VIO, "VISION": mavlink2.MAV_ESTIMATOR_TYPE_VISION,
+                   "NAIVE": mavlink2.MAV_ESTIMATOR_TYPE_NAIVE, "MOCAP": mavlink2.MAV_ESTIMATOR_TYPE_MOCAP,
+                   "LIDAR": mavlink2.MAV_ESTIMATOR_TYPE_LIDAR}
+
+
+def odometry(ekf: Ekf, time_usec: int, frame_id: int, estimator_type: int, quality: int):
+    q = ekf.quaternion
+    c_bn = quat_to_dcm(q)
+    vel_body, vel_cov = convert.velocity_and_covariance_in_body(ekf.velocity_ned, ekf.velocity_covariance(), c_bn)
+    rates = ekf.body_rate_frd
+    pos = ekf.position_ned
+    return mavlink2.MAVLink_odometry_message(
+        time_usec, frame_id, mavlink2.MAV_FRAME_BODY_FRD, float(pos[0]), float(pos[1]), float(pos[2]),
+        convert.normalized_quaternion(q), float(vel_body[0]), float(vel_body[1]), float(vel_body[2]),
+        float(rates[0]), float(rates[1]), float(rates[2]),
+        convert.upper_triangle_21(ekf.pose_covariance()), convert.upper_triangle_21(vel_cov),
+        ekf.reset_counter % 256, estimator_type, quality)
+
+
+def attitude_quaternion(ekf: Ekf, time_boot_ms: int):
+    w, x, y, z = convert.normalized_quaternion(ekf.quaternion)
+    rates = ekf.body_rate_frd
+    return mavlink2.MAVLink_attitude_quaternion_message(time_boot_ms, w, x, y, z, float(rates[0]), float(rates[1]),
+                                                        float(rates[2]), [0.0, 0.0, 0.0, 0.0])
+
+
+def distance_sensor(time_boot_ms: int, range_m: float, valid: bool, min_m: float, max_m: float, sigma_m: float,
+                    sensor_id: int = 0):
+    """Downward sonar (PITCH_270 = 25, ULTRASOUND); signal_quality 0 unknown, 1 invalid, 100 best."""
+    current = convert.metres_to_cm(range_m) if valid else convert.metres_to_cm(max_m) + 1
+    return mavlink2.MAVLink_distance_sensor_message(
+        time_boot_ms, convert.metres_to_cm(min_m), convert.metres_to_cm(max_m), current,
+        mavlink2.MAV_DISTANCE_SENSOR_ULTRASOUND, sensor_id, mavlink2.MAV_SENSOR_ROTATION_PITCH_270,
+        convert.variance_cm2(sigma_m) if valid else 255, 0.0, 0.0, [0.0, 0.0, 0.0, 0.0], 0 if valid else 1)
+
+
+def heartbeat(system_status: int):
+    return mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                                              0, 0, system_status, 3)
+
+
+def statustext(severity: int, text: str):
+    return mavlink2.MAVLink_statustext_message(severity, convert.statustext_bytes(text), 0, 0)
+
+
+def param_value(name: str, value: float, count: int, index: int):
+    return mavlink2.MAVLink_param_value_message(convert.param_id(name), float(np.float32(value)),
+                                                mavlink2.MAV_PARAM_TYPE_REAL32, count, index)
+
+
+def timesync_reply(now_ns: int, ts1: int):
+    return mavlink2.MAVLink_timesync_message(now_ns, ts1)

@@ -1,0 +1,181 @@
+"""Samples → estimator calls: alignment, origin, unit conversions and sensor policy.
+
+Policy (the thesis's, extended for model ``bias``):
+
+- Start-up: average the IMU at rest for ``align_s`` (roll/pitch from the accelerometer, yaw from
+  the magnetometer), wait for the first good GPS fix (or use the configured origin), then start
+  the filter. The NED origin is the fix's latitude/longitude, at ground level: its height minus
+  the sonar range when the sonar is valid, so that the start sits at ``p_d = −range`` (the
+  thesis's rest test: 0.70 m above the floor is ``p_d = −0.70``). The barometer's reference
+  pressure is the mean pressure during alignment.
+- Each IMU sample predicts; then whatever arrived since the last sample is fused in the
+  thesis's priority order: GPS (position, then RMC velocity for model ``bias``), sonar, then
+  magnetometer (at ``mag_rate_hz``), then barometer (model ``bias``, at ``baro_rate_hz``, only
+  while the sonar has had no valid reading for 0.5 s: above its range).
+- Invalid sonar samples and GPS fixes without a fix never reach the filter.
+- GPS latency: fixes are fused when they arrive (the thesis's choice); their validity stamp is
+  kept in the record for later delayed fusion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.samples import GpsFix, ImuSample, RangeSample
+from estimator.alignment import align
+from estimator.ekf import Ekf, InitialSigmas
+from estimator.geodesy import GeoOrigin, geodetic_to_ned
+from estimator.measurements.baro_height import height_above_reference
+from estimator.measurements.gps_velocity import velocity_from_rmc
+from estimator.status import FusionStatus
+
+SONAR_FRESH_US = 500_000
+
+
+@dataclass
+class PipelineOptions:
+    align_s: float = 1.0
+    declination_rad: float = 0.0
+    mag_rate_hz: float = 10.0
+    baro_rate_hz: float = 10.0
+    use_gps_velocity: bool = True
+    use_baro: bool = True
+    origin: GeoOrigin | None = None
+    imu_period_s: float = 1.0 / 819.2
+    declination_fn: object = None   # (lat_deg, lon_deg, alt_m) -> rad, e.g. the WMM at the first fix
+
+
+@dataclass
+class PipelineStats:
+    imu: int = 0
+    gps: int = 0
+    sonar_valid: int = 0
+    sonar_invalid: int = 0
+    predict_rejected: int = 0
+    imu_gaps: int = 0
+    statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
+
+
+class Pipeline:
+    """Owns the estimator's inputs; every fusion's status goes to :attr:`on_status` too."""
+
+    def __init__(self, ekf: Ekf, options: PipelineOptions, on_status=None) -> None:
+        self.ekf = ekf
+        self.options = options
+        self.on_status = on_status
+        self.origin: GeoOrigin | None = options.origin
+        self.stats = PipelineStats()
+        self._align: list[ImuSample] = []
+        self._last_imu: ImuSample | None = None
+        self._gps: list[GpsFix] = []
+        self._sonar: list[RangeSample] = []
+        self._last_range: RangeSample | None = None
+        self._last_valid_range_us: int | None = None
+        self._next_mag_us = 0
+        self._next_baro_us = 0
+        self._ref_pressure_pa: float | None = None
+        self._start_height_m = 0.0
+        self._first_fix: GpsFix | None = None
+
+    @property
+    def initialized(self) -> bool:
+        return self.ekf.initialized
+
+    @property
+    def last_imu(self) -> ImuSample | None:
+        return self._last_imu
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def on_gps(self, fix: GpsFix) -> None:
+        self.stats.gps += 1
+        if self._first_fix is None:
+            self._first_fix = fix
+        self._gps.append(fix)
+
+    def on_range(self, sample: RangeSample) -> None:
+        self._last_range = sample
+        if sample.valid:
+            self.stats.sonar_valid += 1
+            self._last_valid_range_us = sample.t_us
+            self._sonar.append(sample)
+        else:
+            self.stats.sonar_invalid += 1
+
+    def on_imu(self, sample: ImuSample) -> None:
+        self.stats.imu += 1
+        previous, self._last_imu = self._last_imu, sample
+        if not self.ekf.initialized:
+            self._try_start(sample)
+            return
+        dt = (sample.t_us - previous.t_us) / 1e6 if previous is not None else self.options.imu_period_s
+        if dt > self.ekf.options.max_dt_s:
+            self.stats.imu_gaps += 1
+            dt = self.ekf.options.max_dt_s
+        if not self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok:
+            self.stats.predict_rejected += 1
+        self._fuse_pending(sample)
+
+    # -- start-up --------------------------------------------------------------------------------
+    def _try_start(self, sample: ImuSample) -> None:
+        self._align.append(sample)
+        need = max(1, round(self.options.align_s / self.options.imu_period_s))
+        if len(self._align) > 4 * need:
+            del self._align[:-need]
+        if len(self._align) < need or (self.origin is None and not self._gps):
+            self._sonar.clear()
+            return
+        recent = self._align[-need:]
+        accel = np.mean([s.accel_m_s2 for s in recent], axis=0)
+        mag = np.mean([s.mag_gauss for s in recent], axis=0)
+        pressure = float(np.mean([s.pressure_pa for s in recent]))
+        height = self._last_range.range_m if self._last_range is not None and self._last_range.valid else 0.0
+        if self.origin is None:
+            fix = self._gps[-1]
+            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.height_m - height)
+        pos = geodetic_to_ned(self.origin, self._gps[-1].lat_deg, self._gps[-1].lon_deg,
+                              self._gps[-1].height_m) if self._gps else np.array([0.0, 0.0, -height])
+        if self._last_range is not None and self._last_range.valid:
+            pos[2] = -height
+        if self.options.declination_fn is not None:
+            self.options.declination_rad = self.options.declination_fn(self.origin.lat_deg, self.origin.lon_deg,
+                                                                       self.origin.alt_m)
+        has_mag = math.isfinite(float(np.sum(mag))) and np.hypot(mag[0], mag[1]) > 1e-6
+        q = align(accel, mag if has_mag else None, self.options.declination_rad)
+        p = self.ekf.params
+        self.ekf.initialize(pos, [0.0, 0.0, 0.0], q, InitialSigmas(pos_m=p.gps_xy_sigma_m))
+        self._ref_pressure_pa = pressure if pressure > 0 else None
+        self._start_height_m = -float(pos[2])
+        self._gps.clear()
+        self._sonar.clear()
+        self._align.clear()
+
+    # -- fusion in priority order ----------------------------------------------------------------
+    def _fuse_pending(self, sample: ImuSample) -> None:
+        ekf = self.ekf
+        for fix in self._gps:
+            pos = geodetic_to_ned(self.origin, fix.lat_deg, fix.lon_deg, fix.height_m)
+            self._report(ekf.fuse_gps_position(pos, fix.t_us))
+            if self.options.use_gps_velocity and ekf.layout.has_bias and fix.speed_m_s is not None:
+                vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
+                self._report(ekf.fuse_gps_velocity(vel, fix.t_us))
+        self._gps.clear()
+        for r in self._sonar:
+            self._report(ekf.fuse_sonar(r.range_m, r.t_us))
+        self._sonar.clear()
+        t = sample.t_us
+        if t >= self._next_mag_us:
+            self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
+            self._report(ekf.fuse_mag(np.array(sample.mag_gauss), self.options.declination_rad, t))
+        if self.options.use_baro and ekf.layout.has_bias and t >= self._next_baro_us and self._ref_pressure_pa:
+            self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
+            if self._last_valid_range_us is None or t - self._last_valid_range_us > SONAR_FRESH_US:
+                h = height_above_reference(sample.pressure_pa, self._ref_pressure_pa) + self._start_height_m
+                self._report(ekf.fuse_baro(h, t))
+
+    def _report(self, status: FusionStatus) -> None:
+        self.stats.statuses[status.sensor] = status
+        if self.on_status is not None:
+            self.on_status(status)

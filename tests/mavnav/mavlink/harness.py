@@ -1,0 +1,120 @@
+"""Test harness: a bridge built from a copy of config/sitl.toml, synthetic sensor samples at rest,
+and a separate pymavlink connection acting as the ground station or autopilot."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")   # mavutil picks the protocol at import time
+
+from pymavlink import mavutil  # noqa: E402
+
+from drivers.clock import SteppedClock  # noqa: E402
+from drivers.samples import GpsFix, ImuSample, RangeSample  # noqa: E402
+from mavnav.app import build_bridge  # noqa: E402
+from mavnav.config import load_config  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[3]
+G = 9.80665
+IMU_PERIOD_US = 1_000_000 / 819.2
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def config_copy(tmp_path: Path, extra: str = "") -> Path:
+    """config/ copied to tmp_path, with sitl.toml extended by ``extra`` TOML text."""
+    target = tmp_path / "config"
+    if not target.exists():
+        shutil.copytree(REPO / "config", target)
+    path = target / "test.toml"
+    path.write_text((REPO / "config" / "sitl.toml").read_text() + "\n" + extra)
+    return path
+
+
+class Peer:
+    """A pymavlink connection on 127.0.0.1 (GCS or autopilot), MAVLink 2, common dialect."""
+
+    def __init__(self, url: str, source_system: int = 255, source_component: int = 190) -> None:
+        mavutil.set_dialect("common")
+        self.conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component)
+        self.conn.mav.robust_parsing = True
+        self.received: list = []
+
+    @property
+    def mav(self):
+        return self.conn.mav
+
+    def drain(self, seconds: float = 0.05) -> list:
+        """Everything that arrives within ``seconds`` of wall time (real sockets take a moment)."""
+        end = time.monotonic() + seconds
+        got = []
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            while msg is not None:
+                if msg.get_type() != "BAD_DATA":
+                    got.append(msg)
+                msg = self.conn.recv_match(blocking=False)
+            if time.monotonic() >= end:
+                break
+            time.sleep(0.005)
+        self.received += got
+        return got
+
+    def of(self, kind: str) -> list:
+        return [m for m in self.received if m.get_type() == kind]
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def make_bridge(tmp_path: Path, links: list, extra: str = ""):
+    clock = SteppedClock(10_000_000)
+    config = load_config(config_copy(tmp_path, extra))
+    return clock, config, build_bridge(config, clock, links)
+
+
+def rest_imu(t_us: int) -> ImuSample:
+    return ImuSample(t_us, (0.0, 0.0, 0.0), (0.0, 0.0, -G), (0.18, -0.07, -0.14), 91_300.0, 25.0, 5.0)
+
+
+def fix_at(t_us: int) -> GpsFix:
+    return GpsFix(t_us - 100_000, t_us, "000000.000", -22.0064, -47.8972, 856.0, -5.8, 1, 9, 0.9, 0.0, 0.0)
+
+
+def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1, sonar_m: float = 0.70):
+    """Rest for ``seconds`` of simulated time: IMU 819.2 Hz, GPS 10 Hz, sonar 10 Hz, ticks 100 Hz."""
+    start = clock.now_us()
+    k = 0
+    next_gps = next_sonar = next_tick = next_pump = start
+    while True:
+        t = start + round(k * IMU_PERIOD_US)
+        if t - start > seconds * 1e6:
+            break
+        clock.set_us(t)
+        if t >= next_gps:
+            bridge.on_gps(fix_at(t))
+            next_gps += 100_000
+        if t >= next_sonar:
+            bridge.on_range(RangeSample(t, sonar_m, True, round(sonar_m * 100)))
+            next_sonar += 100_000
+        bridge.on_imu(rest_imu(t))
+        if t >= next_tick:
+            bridge.tick()
+            next_tick += 10_000
+        if t >= next_pump:
+            for link in bridge.links:
+                data = link.read(t)
+                if data:
+                    bridge.on_link_data(link, data)
+            for peer in peers:
+                peer.drain(0.0)
+            next_pump += round(pump_every_s * 1e6)
+        k += 1
