@@ -123,12 +123,12 @@ def spec_by_name(name: str) -> ParamSpec:
 def check_value(spec: ParamSpec, value: float) -> float:
     """Return ``value`` as float if finite and within the bounds, else raise :class:`ParamError`."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParamError(f"{spec.name}: {value!r} is not a number")
+        raise ParamError(f"{spec.name}={value!r} not a number")
     value = float(value)
     if not math.isfinite(value):
-        raise ParamError(f"{spec.name}: {value} is not finite")
+        raise ParamError(f"{spec.name}={value} not finite")
     if not spec.min <= value <= spec.max:
-        raise ParamError(f"{spec.name}: {value:g} {spec.unit} outside [{spec.min:g}, {spec.max:g}]")
+        raise ParamError(f"{spec.name}={value:g} outside [{spec.min:g},{spec.max:g}] {spec.unit}")
     return value
 
 

@@ -96,7 +96,7 @@ class Bridge:
             if name in bridge:
                 spec = bridge[name]
                 if not spec.min <= value <= spec.max:
-                    raise ParamError(f"{name}: {value:g} {spec.unit} outside [{spec.min:g}, {spec.max:g}]")
+                    raise ParamError(f"{name}={value:g} outside [{spec.min:g},{spec.max:g}] {spec.unit}")
                 new_rates[spec.field] = float(value)
         if ekf_changes:
             self.ekf.set_params(ekf_changes)     # raises before anything changed

@@ -213,5 +213,5 @@ def load_preset(path: str | Path, imu_rate_hz: float) -> FilterParams:
     try:
         return with_changes(FilterParams(), changes)
     except ParamError as exc:
-        field_name = next(s.field for s in param_schema() if str(exc).startswith(s.name + ":"))
+        field_name = next(s.field for s in param_schema() if str(exc).startswith(s.name + "="))
         raise ConfigError(f"{path}: {field_name} = {values[field_name]!r}: expected {exc}") from None

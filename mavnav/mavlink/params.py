@@ -100,9 +100,9 @@ class ParamServer:
         value = msg.param_value
         try:
             if msg.param_type != mavlink2.MAV_PARAM_TYPE_REAL32:
-                raise ParamError(f"{name}: type {msg.param_type} refused, parameters are REAL32")
+                raise ParamError(f"{name}: type {msg.param_type}, not REAL32")
             if not math.isfinite(value):
-                raise ParamError(f"{name}: {value} is not finite")
+                raise ParamError(f"{name}={value} not finite")
             value = check_value(spec, _snap_to_bounds(spec, value))
             self._apply({name: value})
         except ParamError as exc:

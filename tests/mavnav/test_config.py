@@ -112,7 +112,7 @@ def test_converted_presets_use_sigma_equals_density_times_root_rate(repo):
 def test_bad_preset_value_names_key(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text('interpretation = "published"\nsonar_sigma_m = -1.0\n')
-    with pytest.raises(ConfigError, match=r"p\.toml: sonar_sigma_m = -1\.0: expected EKF_SONAR_SIG"):
+    with pytest.raises(ConfigError, match=r"p\.toml: sonar_sigma_m = -1\.0: expected EKF_SONAR_SIG=-1 outside"):
         load_preset(path, 819.2)
     path.write_text('sonar_sigma_m = 0.1\n')
     with pytest.raises(ConfigError, match="interpretation"):

@@ -29,13 +29,16 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def config_copy(tmp_path: Path, extra: str = "") -> Path:
-    """config/ copied to tmp_path, with sitl.toml extended by ``extra`` TOML text."""
+def config_copy(tmp_path: Path, replace: dict[str, str] | None = None) -> Path:
+    """config/ copied to tmp_path; test.toml is sitl.toml with each ``replace`` key substituted."""
     target = tmp_path / "config"
-    if not target.exists():
-        shutil.copytree(REPO / "config", target)
+    shutil.copytree(REPO / "config", target, dirs_exist_ok=True)
+    text = (REPO / "config" / "sitl.toml").read_text()
+    for old, new in (replace or {}).items():
+        assert old in text, old
+        text = text.replace(old, new)
     path = target / "test.toml"
-    path.write_text((REPO / "config" / "sitl.toml").read_text() + "\n" + extra)
+    path.write_text(text)
     return path
 
 
@@ -75,9 +78,9 @@ class Peer:
         self.conn.close()
 
 
-def make_bridge(tmp_path: Path, links: list, extra: str = ""):
+def make_bridge(tmp_path: Path, links: list, replace: dict[str, str] | None = None):
     clock = SteppedClock(10_000_000)
-    config = load_config(config_copy(tmp_path, extra))
+    config = load_config(config_copy(tmp_path, replace))
     return clock, config, build_bridge(config, clock, links)
 
 
@@ -87,6 +90,11 @@ def rest_imu(t_us: int) -> ImuSample:
 
 def fix_at(t_us: int) -> GpsFix:
     return GpsFix(t_us - 100_000, t_us, "000000.000", -22.0064, -47.8972, 856.0, -5.8, 1, 9, 0.9, 0.0, 0.0)
+
+
+def is_signed(msg) -> bool:
+    """The MAVLink 2 incompat flag for a signature (pymavlink only sets get_signed() with a key)."""
+    return bool(msg.get_msgbuf()[2] & 0x01)
 
 
 def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1, sonar_m: float = 0.70):

@@ -1,0 +1,112 @@
+import os
+import random
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key
+from mavnav.mavlink.links import LinkError, UdpLink, parse_url
+from tests.mavnav.mavlink.harness import Peer, drive, free_udp_port, is_signed, make_bridge
+
+REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
+
+
+def test_url_parsing():
+    assert str(parse_url("serial:/dev/ttySAC0:921600")) == "serial:/dev/ttySAC0:921600"
+    assert parse_url("udpin:0.0.0.0:14540").number == 14540
+    for bad in ("udp:1.2.3.4:5", "tcp:host", "udpout:127.0.0.1:99999", "serial:/dev/x:fast", "x"):
+        with pytest.raises(LinkError, match="expected|out of range|not a number"):
+            parse_url(bad)
+
+
+def bridged(tmp_path, replace=None):
+    port = free_udp_port()
+    peer = Peer(f"udpin:127.0.0.1:{port}")
+    link = UdpLink(parse_url(f"udpout:127.0.0.1:{port}"))
+    clock, config, bridge = make_bridge(tmp_path, [link], replace)
+    return peer, link, clock, bridge
+
+
+def test_timesync_round_trip(tmp_path):
+    peer, link, clock, bridge = bridged(tmp_path)
+    drive(bridge, clock, 0.1, peers=[peer])
+    peer.mav.timesync_send(0, 123456789)
+    drive(bridge, clock, 0.2, peers=[peer], pump_every_s=0.01)
+    peer.drain(0.2)
+    replies = peer.of("TIMESYNC")
+    assert len(replies) == 1 and replies[0].ts1 == 123456789
+    assert abs(replies[0].tc1 - clock.now_us() * 1000) < 300_000_000   # our clock, in ns
+    peer.close()
+
+
+def test_signing_refuses_unsigned_param_set_and_accepts_signed(tmp_path):
+    (tmp_path / "config").mkdir()
+    key = write_signing_key(tmp_path / "config" / "key", "correct horse battery staple")
+    gcs, link, clock, bridge = bridged(tmp_path, {'params_file = "sitl-params.toml"':
+                                                  'params_file = "sitl-params.toml"\nsigning_key_file = "key"'})
+    drive(bridge, clock, 1.2, peers=[gcs])
+    assert gcs.received and all(is_signed(m) for m in gcs.received)        # we sign what we send
+    for _ in range(5):
+        gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)     # unsigned
+    drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+    assert bridge.ekf.params.sonar_sigma_m == 0.01 and bridge.codec.rejected_signatures() >= 5
+    gcs.conn.setup_signing(b"\x01" * 32, sign_outgoing=True)                # wrong key
+    gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+    drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+    assert bridge.ekf.params.sonar_sigma_m == 0.01
+    gcs.conn.setup_signing(key, sign_outgoing=True)
+    gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+    drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+    assert bridge.ekf.params.sonar_sigma_m == pytest.approx(0.05)
+    gcs.close()
+    link.close()
+
+
+def test_key_file_readable_by_others_is_refused(tmp_path):
+    path = tmp_path / "key"
+    write_signing_key(path, "pass")
+    assert len(load_signing_key(path)) == 32
+    os.chmod(path, 0o644)
+    with pytest.raises(SigningError, match="readable by others.*chmod 600"):
+        load_signing_key(path)
+
+
+def test_forwarding_between_two_links(tmp_path):
+    ap_port, gcs_port = free_udp_port(), free_udp_port()
+    autopilot = Peer(f"udpin:127.0.0.1:{ap_port}", source_system=1, source_component=1)
+    gcs = Peer(f"udpin:127.0.0.1:{gcs_port}")
+    links = [UdpLink(parse_url(f"udpout:127.0.0.1:{ap_port}")), UdpLink(parse_url(f"udpout:127.0.0.1:{gcs_port}"))]
+    clock, config, bridge = make_bridge(tmp_path, links)
+    drive(bridge, clock, 0.2, peers=[autopilot, gcs])
+    autopilot.mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4)
+    gcs.mav.param_request_read_send(1, 1, b"VISO_TYPE", -1)        # for the autopilot, not us
+    gcs.mav.param_request_read_send(1, 191, b"EKF_SONAR_SIG", -1)  # for us: answered, not forwarded
+    drive(bridge, clock, 0.3, peers=[autopilot, gcs], pump_every_s=0.01)
+    autopilot.drain(0.2)
+    gcs.drain(0.2)
+    assert any(m.get_srcComponent() == 1 for m in gcs.of("HEARTBEAT"))            # the autopilot's, via us
+    assert [m.param_id for m in autopilot.of("PARAM_REQUEST_READ")] == ["VISO_TYPE"]
+    assert [m.param_id for m in gcs.of("PARAM_VALUE")] == ["EKF_SONAR_SIG"]
+    for p in (autopilot, gcs):
+        p.close()
+
+
+def test_malformed_bytes_never_crash_the_loop(tmp_path):
+    peer, link, clock, bridge = bridged(tmp_path)
+    rng = random.Random(7)
+    good = peer.mav.param_request_read_encode(1, 191, b"EKF_SONAR_SIG", -1).pack(peer.mav)
+    junk = [bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))) for _ in range(200)]
+    junk += [good[:n] for n in range(1, len(good))]                         # truncated frames
+    junk += [good[:-1] + bytes([good[-1] ^ 0xFF])]                         # bad CRC
+    junk += [b"\xfd" + bytes(rng.randrange(256) for _ in range(40)) for _ in range(100)]
+    for blob in junk:
+        bridge.on_link_data(link, blob)
+    peer.drain(0.05)
+    peer.received.clear()
+    # a cut frame swallows up to 280 bytes after it (its length byte said so); then we resynchronise
+    bridge.on_link_data(link, b"\x00" * 300 + good)
+    drive(bridge, clock, 1.5, peers=[peer])
+    peer.drain(0.2)
+    assert bridge.stats.bad_frames > 0 and peer.of("ODOMETRY")
+    assert "EKF_SONAR_SIG" in [m.param_id for m in peer.of("PARAM_VALUE")]
+    peer.close()
