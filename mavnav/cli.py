@@ -14,7 +14,7 @@ from pathlib import Path
 
 # name -> (module in mavnav.commands or None while not built yet, one-line help)
 COMMANDS: dict[str, tuple[str | None, str]] = {
-    "run": (None, "run the bridge on the real buses (or --fake-buses)"),
+    "run": ("run_cmd", "run the bridge on the real buses of the companion computer"),
     "sitl": ("sitl_cmd", "software-in-the-loop: simulated vehicle -> real drivers -> EKF -> MAVLink"),
     "replay": (None, "run the estimator over a recorded .tlog"),
     "import": (None, "convert a PX4 ULog or ArduPilot .bin into a .tlog"),

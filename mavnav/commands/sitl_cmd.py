@@ -1,27 +1,65 @@
-"""``mavnav sitl``: the main job. Until the simulator exists it prints the resolved SITL config."""
+"""``mavnav sitl``: the main job. A simulated vehicle drives the fake devices behind the real
+drivers, estimator and bridge; MAVLink goes to a fake autopilot on a pty (or ``--autopilot URL``)
+and to a ground station (``--gcs``, default udpout:127.0.0.1:14550)."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 
-from mavnav.settings import ConfigError, describe
+from mavnav.settings import ConfigError
+
+
+def speedup(text: str) -> float:
+    if text == "max":
+        return 0.0
+    value = float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError("speedup must be > 0, or 'max'")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from mavnav.cli import default_config_dir
 
     parser.add_argument("--config", default=str(default_config_dir() / "sitl.toml"))
+    parser.add_argument("--scenario", help="rest, rest-thesis, hover, box, circle, gps-outage (config: sitl.scenario)")
+    parser.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's length)")
+    parser.add_argument("--speedup", type=speedup, help="1 = real time, 'max' = as fast as possible")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--gcs", help="ground-station link URL, '' for none")
+    parser.add_argument("--autopilot", default="", help="real autopilot link URL instead of the fake one")
+    parser.add_argument("--quiet", action="store_true", help="no live status line")
 
 
 def run(args: argparse.Namespace) -> int:
     from mavnav.config import load_config
+    from mavnav.mavlink.codec import SigningError
+    from mavnav.mavlink.links import LinkError
+    from sitl.runner import SitlOptions, SitlRun, format_table
 
     try:
         config = load_config(args.config)
-    except ConfigError as exc:
-        print(f"error: {exc}")
+        s = config.sitl
+        options = SitlOptions(args.scenario or s.scenario, s.duration_s if args.duration is None else args.duration,
+                              s.speedup if args.speedup is None else args.speedup,
+                              s.seed if args.seed is None else args.seed, s.gcs if args.gcs is None else args.gcs,
+                              args.autopilot, not args.quiet)
+        sim = SitlRun(config, options)
+    except (ConfigError, LinkError, SigningError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 1
-    print(f"# {args.config}")
-    print("\n".join(describe(config)))
-    print("mavnav sitl: the simulator is not built yet (issue 6); this is the resolved config")
+    links = ", ".join(link.name for link in sim.links)
+    print(f"mavnav sitl: scenario {options.scenario}, {sim.duration_s:.0f} s, seed {options.seed}, "
+          f"speedup {'max' if options.speedup == 0 else options.speedup}; links {links}", flush=True)
+    try:
+        table = sim.run()
+    except KeyboardInterrupt:
+        table = sim.errors.table()
+    finally:
+        sim.close()
+    print()
+    print(f"Errors versus truth ({options.scenario}, seed {options.seed}, model {config.estimator.model}, "
+          f"preset {config.estimator.preset}):")
+    print(format_table(table))
     return 0

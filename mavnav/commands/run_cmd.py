@@ -1,0 +1,64 @@
+"""``mavnav run --config FILE``: the bridge on the real buses of a companion computer."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from drivers.adis16407 import Adis16407, ImuError
+from drivers.clock import MonotonicClock
+from drivers.ls20031 import Ls20031
+from drivers.mb1242 import Mb1242
+from mavnav.app import build_bridge
+from mavnav.config import load_config
+from mavnav.loop import EventLoop, RealWaiter
+from mavnav.mavlink.codec import SigningError
+from mavnav.mavlink.links import LinkError, open_link
+from mavnav.runner import Navigator
+from mavnav.settings import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from mavnav.cli import default_config_dir
+
+    parser.add_argument("--config", default=str(default_config_dir() / "hardware.toml"))
+    parser.add_argument("--status-every", type=float, default=0.0, metavar="S", help="print a status line every S s")
+
+
+def open_drivers(config, clock):
+    from drivers.linux import LinuxI2c, LinuxSpi, serial_opener
+
+    imu = Adis16407(LinuxSpi(config.imu.spi_device, config.imu.spi_speed_hz), clock, config.imu.gyro_range_dps)
+    imu.start()
+    g = config.gps
+    gps = Ls20031(serial_opener(g.device), clock, g.baud, g.boot_bauds, g.rate_hz, g.sentences == "GGA+RMC",
+                  g.latency_ms, g.ack_timeout_s, g.ack_retries)
+    s = config.sonar
+    sonar = Mb1242(LinuxI2c(s.i2c_device), clock, s.address, s.ranging_time_ms, s.min_range_m, s.max_range_m)
+    return imu, gps, sonar
+
+
+def run(args: argparse.Namespace) -> int:
+    clock = MonotonicClock()
+    try:
+        config = load_config(args.config)
+        urls = [u for u in (config.mavlink.autopilot, config.mavlink.gcs) if u]
+        links = [open_link(u) for u in urls]
+        bridge = build_bridge(config, clock, links)
+        imu, gps, sonar = open_drivers(config, clock)
+    except (ConfigError, LinkError, SigningError, ImuError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    loop = EventLoop(clock, RealWaiter(clock))
+    Navigator(bridge, loop, imu, gps, sonar, config.imu.sample_rate_hz, config.mavlink.status_rate_hz,
+              args.status_every)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: loop.stop())
+    print(f"mavnav: running, links {', '.join(urls)}", flush=True)
+    loop.run()
+    gps.close()
+    for link in links:
+        link.close()
+    print("mavnav: stopped", flush=True)
+    return 0

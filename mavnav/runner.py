@@ -1,0 +1,90 @@
+"""Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
+
+Timers (priority order at the same instant): IMU read at its sample rate (it paces the
+estimator), GPS and sonar polls every 10 ms (the GPS port is reopened at each baud change, so
+it is polled rather than watched), link reads (fds watched; TCP polled), the bridge's tick at
+``status_rate_hz``, and an optional status line. Nothing in a callback blocks: the drivers are
+non-blocking state machines and the links drop rather than wait.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavnav.bridge import Bridge
+from mavnav.loop import EventLoop
+
+POLL_US = 10_000
+LINK_POLL_US = 5_000
+
+
+class Navigator:
+    def __init__(self, bridge: Bridge, loop: EventLoop, imu, gps, sonar, imu_rate_hz: float,
+                 status_rate_hz: float = 10.0, status_every_s: float = 0.0, out: Callable[[str], None] = print,
+                 start_us: int | None = None) -> None:
+        self.bridge, self.loop = bridge, loop
+        self.imu, self.gps, self.sonar = imu, gps, sonar
+        self._out = out
+        t0 = loop.clock.now_us() if start_us is None else start_us
+        loop.every(1e6 / imu_rate_hz, self.read_imu, t0, priority=2)
+        if gps is not None:
+            loop.every(POLL_US, self.poll_gps, t0, priority=3)
+        if sonar is not None:
+            loop.every(POLL_US, self.poll_sonar, t0, priority=3)
+        polled = []
+        for link in bridge.links:
+            if type(link).__name__ == "TcpLink" or link.fileno() is None:
+                polled.append(link)
+            else:
+                loop.watch(link, lambda link=link: self.read_link(link))
+        if polled:
+            loop.every(LINK_POLL_US, lambda: [self.read_link(link) for link in polled], t0, priority=4)
+        loop.every(1e6 / status_rate_hz, bridge.tick, t0, priority=6)
+        if status_every_s > 0:
+            loop.every(status_every_s * 1e6, self.print_status, t0 + round(status_every_s * 1e6), priority=7)
+        self._last_counts = (0, 0, 0, t0)
+
+    def read_imu(self) -> None:
+        sample = self.imu.read()
+        if sample is None:
+            return
+        if sample.alarm:
+            self.bridge.notify(mavlink2.MAV_SEVERITY_WARNING, f"IMU alarm DIAG_STAT={sample.diag_stat:#06x}")
+        self.bridge.on_imu(sample)
+
+    def poll_gps(self) -> None:
+        for fix in self.gps.poll():
+            self.bridge.on_gps(fix)
+        while self.gps.events:
+            self.bridge.notify(mavlink2.MAV_SEVERITY_WARNING, self.gps.events.popleft())
+
+    def poll_sonar(self) -> None:
+        sample = self.sonar.poll()
+        if sample is not None:
+            self.bridge.on_range(sample)
+
+    def read_link(self, link) -> None:
+        data = link.read(self.loop.clock.now_us())
+        if data:
+            self.bridge.on_link_data(link, data)
+
+    def status_line(self, with_time: bool = True) -> str:
+        p = self.bridge.pipeline.stats
+        now = self.loop.clock.now_us()
+        imu0, gps0, sonar0, t0 = self._last_counts
+        dt = max(1e-6, (now - t0) / 1e6)
+        self._last_counts = (p.imu, p.gps, p.sonar_valid + p.sonar_invalid, now)
+        ekf = self.bridge.ekf
+        pos = ekf.position_ned if ekf.initialized else [float("nan")] * 3
+        imu_stats = getattr(self.imu, "stats", None)
+        lost = f" lost {imu_stats.lost} rep {imu_stats.repeated}" if imu_stats is not None else ""
+        stamp = f"t={now / 1e6:8.1f}s " if with_time else ""
+        return (f"{stamp}imu {(p.imu - imu0) / dt:6.1f}Hz{lost} gps {(p.gps - gps0) / dt:4.1f}Hz "
+                f"sonar {(p.sonar_valid + p.sonar_invalid - sonar0) / dt:4.1f}Hz "
+                f"gated {sum(ekf.rejected.values())} resets {ekf.reset_counter} overruns {self.loop.overruns} "
+                f"NED [{pos[0]:7.2f} {pos[1]:7.2f} {pos[2]:6.2f}]")
+
+    def print_status(self) -> None:
+        self._out(self.status_line())

@@ -1,0 +1,139 @@
+"""Sensor error models with a fixed seed (ADIS16407, LS20031, MB1242), driven by the truth.
+
+Defaults are the thesis's own Allan figures (§4.4.3) read as noise densities, so the per-sample
+σ = N·√f_s; turn-on bias and a bias random walk on top; a magnetometer seeing the WMM field at
+the start location (São Carlos by default) plus noise; a barometer with ISA pressure, noise and a
+slow drift; a GPS at 10 Hz whose error is a first-order Gauss–Markov process (≈ 2.5 m, τ = 300 s)
+plus white noise and rare outliers, delivered ``latency_s`` late; a sonar with 1 cm noise, its
+20–765 cm limits, rare spikes and dropouts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.measurements.baro_height import pressure_at_height
+from estimator.quaternion import quat_to_dcm
+from sitl.trajectory import TruthState
+
+ISA_SEA_LEVEL_PA = 101325.0
+
+
+@dataclass(frozen=True)
+class ImuErrors:
+    rate_hz: float = 819.2
+    gyro_density_rad_s_rthz: tuple = (7.6e-4, 8.9e-4, 6.2e-4)
+    accel_density_m_s2_rthz: tuple = (4.0e-3, 6.6e-3, 16.0e-3)
+    gyro_turn_on_bias_rad_s: float = math.radians(0.1)
+    accel_turn_on_bias_m_s2: float = 0.05
+    gyro_bias_rw: float = 1.0e-5         # rad/s/√s
+    accel_bias_rw: float = 1.0e-4        # m/s²/√s
+    mag_noise_gauss: float = 1.0e-3
+    baro_noise_pa: float = 3.0
+    baro_drift_pa_rts: float = 0.3       # Pa/√s
+
+
+class ImuModel:
+    """One IMU sample per call to :meth:`sample`, at ``rate_hz``."""
+
+    def __init__(self, rng: np.random.Generator, errors: ImuErrors, field_ned_gauss, start_alt_m: float,
+                 chunk: int = 4096) -> None:
+        self.errors = errors
+        self._rng = rng
+        self._field = np.asarray(field_ned_gauss, dtype=float)
+        self._p0 = pressure_at_height(start_alt_m, ISA_SEA_LEVEL_PA)
+        self.gyro_bias = rng.normal(0, errors.gyro_turn_on_bias_rad_s, 3)
+        self.accel_bias = rng.normal(0, errors.accel_turn_on_bias_m_s2, 3)
+        self._baro_drift = 0.0
+        root = math.sqrt(errors.rate_hz)
+        self._sg = np.array(errors.gyro_density_rad_s_rthz) * root
+        self._sa = np.array(errors.accel_density_m_s2_rthz) * root
+        dt = 1.0 / errors.rate_hz
+        self._rw = (errors.gyro_bias_rw * math.sqrt(dt), errors.accel_bias_rw * math.sqrt(dt),
+                    errors.baro_drift_pa_rts * math.sqrt(dt))
+        self._chunk = chunk
+        self._noise = np.empty((0, 17))
+        self._i = 0
+
+    def _next_noise(self) -> np.ndarray:
+        if self._i >= len(self._noise):
+            self._noise = self._rng.standard_normal((self._chunk, 17))
+            self._i = 0
+        row = self._noise[self._i]
+        self._i += 1
+        return row
+
+    def sample(self, truth: TruthState):
+        """(gyro rad/s, accel m/s², mag gauss, pressure Pa) as the chip would measure them."""
+        n = self._next_noise()
+        e = self.errors
+        self.gyro_bias = self.gyro_bias + self._rw[0] * n[0:3]
+        self.accel_bias = self.accel_bias + self._rw[1] * n[3:6]
+        self._baro_drift += self._rw[2] * n[6]
+        gyro = truth.gyro_frd + self.gyro_bias + self._sg * n[7:10]
+        accel = truth.specific_force_frd + self.accel_bias + self._sa * n[10:13]
+        c_bn = quat_to_dcm(truth.quat)
+        mag = c_bn.T @ self._field + e.mag_noise_gauss * n[13:16]
+        pressure = pressure_at_height(-truth.pos_ned[2], self._p0) + self._baro_drift + e.baro_noise_pa * n[16]
+        return gyro, accel, mag, pressure
+
+
+@dataclass(frozen=True)
+class GpsErrors:
+    rate_hz: int = 10
+    markov_sigma_m: tuple = (2.5, 2.5, 4.0)
+    markov_tau_s: float = 300.0
+    white_sigma_m: tuple = (0.3, 0.3, 0.6)
+    outlier_probability: float = 0.002
+    outlier_m: float = 25.0
+    latency_s: float = 0.1
+    velocity_sigma_m_s: float = 0.1
+
+
+class GpsModel:
+    """Position error (NED, m) for each fix: Gauss–Markov + white + rare outliers."""
+
+    def __init__(self, rng: np.random.Generator, errors: GpsErrors) -> None:
+        self.errors = errors
+        self._rng = rng
+        self._state = rng.normal(0, 1, 3) * np.array(errors.markov_sigma_m)
+        dt = 1.0 / errors.rate_hz
+        self._phi = math.exp(-dt / errors.markov_tau_s)
+        self._drive = np.array(errors.markov_sigma_m) * math.sqrt(1 - self._phi**2)
+
+    def error(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position error NED m, velocity error NE m/s) of the next fix."""
+        rng = self._rng
+        self._state = self._phi * self._state + self._drive * rng.standard_normal(3)
+        err = self._state + np.array(self.errors.white_sigma_m) * rng.standard_normal(3)
+        if rng.random() < self.errors.outlier_probability:
+            err = err + rng.normal(0, self.errors.outlier_m, 3)
+        return err, self.errors.velocity_sigma_m_s * rng.standard_normal(2)
+
+
+@dataclass(frozen=True)
+class SonarErrors:
+    noise_m: float = 0.01
+    spike_probability: float = 0.005
+    dropout_probability: float = 0.01
+
+
+class SonarModel:
+    def __init__(self, rng: np.random.Generator, errors: SonarErrors) -> None:
+        self.errors = errors
+        self._rng = rng
+
+    def range_m(self, truth: TruthState) -> float:
+        """Slant range to flat ground along body z; NaN: no echo (the sensor reports its ceiling)."""
+        c33 = quat_to_dcm(truth.quat)[2, 2]
+        height = -truth.pos_ned[2]
+        r = height / c33 if c33 > 0.3 else math.nan
+        u = self._rng.random()
+        if u < self.errors.dropout_probability:
+            return math.nan
+        if u < self.errors.dropout_probability + self.errors.spike_probability:
+            return float(self._rng.uniform(0.2, 7.6))
+        return r + self.errors.noise_m * float(self._rng.standard_normal())
