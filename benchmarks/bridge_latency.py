@@ -20,10 +20,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from tests.mavnav.mavlink.harness import IMU_PERIOD_US, fix_at, make_bridge, rest_imu  # noqa: E402
-
 from drivers.samples import RangeSample  # noqa: E402
 from mavnav.mavlink.links import UdpLink, parse_url  # noqa: E402
+from tests.mavnav.mavlink.harness import IMU_PERIOD_US, fix_at, make_bridge, rest_imu  # noqa: E402
 
 
 def main() -> int:

@@ -18,6 +18,7 @@ address above 0x14 shifted by +4 for the two barometer registers):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -67,6 +68,7 @@ SAMPLE_RATE_HZ = 819.2
 ND_BIT, EA_BIT = 0x8000, 0x4000
 
 
+@functools.lru_cache(maxsize=4)
 def output_registers(gyro_range_dps: int) -> tuple[Register, ...]:
     """The output registers in read order, with the gyro scale of the chosen range."""
     g = GYRO_SCALE_RAD_S[gyro_range_dps]

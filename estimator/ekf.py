@@ -147,7 +147,7 @@ class Ekf:
         if reason:
             self.rejected["imu"] += self.initialized
             return PredictStatus(t_us, dt_s, False, reason)
-        if self._q_dt != dt_s:
+        if not abs(dt_s - self._q_dt) <= 0.01 * dt_s:   # integer-µs stamps jitter by 1 µs: keep Q
             self._propagator.set_noise(self._process_noise(dt_s))
             self._q_dt = dt_s
         xs, P = self._propagator.step(self.x, self.P, gyro, accel, dt_s)

@@ -1,10 +1,12 @@
 """Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
 
-Timers (priority order at the same instant): IMU read at its sample rate (it paces the
-estimator), GPS and sonar polls every 10 ms (the GPS port is reopened at each baud change, so
-it is polled rather than watched), link reads (fds watched; TCP polled), the bridge's tick at
-``status_rate_hz``, and an optional status line. Nothing in a callback blocks: the drivers are
-non-blocking state machines and the links drop rather than wait.
+The IMU timer paces everything: each IMU period it reads the IMU and feeds the estimator; every
+``POLL_EVERY`` samples (≈ 10 ms) it also polls the GPS and the sonar (the GPS port is reopened
+at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
+bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
+watched (TCP, whose socket changes on reconnect, is polled every 5 ms), plus an optional status
+line. Nothing in a callback blocks: the drivers are non-blocking state machines and the links
+drop rather than wait.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from mavnav.bridge import Bridge
 from mavnav.loop import EventLoop
 
-POLL_US = 10_000
+POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000
 
 
@@ -28,11 +30,9 @@ class Navigator:
         self.imu, self.gps, self.sonar = imu, gps, sonar
         self._out = out
         t0 = loop.clock.now_us() if start_us is None else start_us
-        loop.every(1e6 / imu_rate_hz, self.read_imu, t0, priority=2)
-        if gps is not None:
-            loop.every(POLL_US, self.poll_gps, t0, priority=3)
-        if sonar is not None:
-            loop.every(POLL_US, self.poll_sonar, t0, priority=3)
+        loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
+        self._tick_every = max(1, round(imu_rate_hz / status_rate_hz))
+        self._count = 0
         polled = []
         for link in bridge.links:
             if type(link).__name__ == "TcpLink" or link.fileno() is None:
@@ -41,10 +41,20 @@ class Navigator:
                 loop.watch(link, lambda link=link: self.read_link(link))
         if polled:
             loop.every(LINK_POLL_US, lambda: [self.read_link(link) for link in polled], t0, priority=4)
-        loop.every(1e6 / status_rate_hz, bridge.tick, t0, priority=6)
         if status_every_s > 0:
             loop.every(status_every_s * 1e6, self.print_status, t0 + round(status_every_s * 1e6), priority=7)
         self._last_counts = (0, 0, 0, t0)
+
+    def on_imu_tick(self) -> None:
+        self.read_imu()
+        self._count += 1
+        if self._count % POLL_EVERY == 0:
+            if self.gps is not None:
+                self.poll_gps()
+            if self.sonar is not None:
+                self.poll_sonar()
+        if self._count % self._tick_every == 0:
+            self.bridge.tick()
 
     def read_imu(self) -> None:
         sample = self.imu.read()

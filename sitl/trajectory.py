@@ -49,14 +49,17 @@ class Trajectory:
         raise NotImplementedError
 
     def attitude(self, t: float) -> np.ndarray:
+        """Body z against the specific force, body x toward the yaw (plain floats: this runs per sample)."""
         _, _, acc, yaw = self.kinematics(t)
-        f = acc - G_NED
-        z_b = -f / np.linalg.norm(f)
-        x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        y_b = np.cross(z_b, x_c)
-        y_b /= np.linalg.norm(y_b)
-        x_b = np.cross(y_b, z_b)
-        return quat_from_dcm(np.column_stack([x_b, y_b, z_b]))
+        fx, fy, fz = acc[0], acc[1], acc[2] - STANDARD_GRAVITY_M_S2
+        n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        zx, zy, zz = -fx / n, -fy / n, -fz / n
+        cx, cy = math.cos(yaw), math.sin(yaw)
+        yx, yy, yz = zy * 0.0 - zz * cy, zz * cx - zx * 0.0, zx * cy - zy * cx      # z_b × x_c
+        n = math.sqrt(yx * yx + yy * yy + yz * yz)
+        yx, yy, yz = yx / n, yy / n, yz / n
+        xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx      # y_b × z_b
+        return quat_from_dcm(np.array([[xx, yx, zx], [xy, yy, zy], [xz, yz, zz]]))
 
     def state(self, t: float) -> TruthState:
         pos, vel, acc, _ = self.kinematics(t)

@@ -10,10 +10,12 @@ UPPER_TRIANGLE_DIAGONAL = (0, 6, 11, 15, 18, 20)   # where the variances sit in 
 STATUSTEXT_MAX = 50
 
 
+_TRIU_ROWS, _TRIU_COLS = (tuple(a) for a in np.triu_indices(6))   # constant data, no work to speak of
+
+
 def upper_triangle_21(cov: np.ndarray) -> list[float]:
     """Row-major upper triangle of a 6×6 covariance: MAVLink's 21-element covariance field."""
-    rows, cols = np.triu_indices(6)
-    return [float(v) for v in cov[rows, cols]]
+    return cov[_TRIU_ROWS, _TRIU_COLS].tolist()
 
 
 def unknown_covariance() -> list[float]:

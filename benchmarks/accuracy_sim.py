@@ -1,0 +1,182 @@
+"""Fast simulation for the accuracy benchmark: the SITL's truth and error models, vectorised, fed
+straight into the pipeline and estimator (no fake buses, drivers or links).
+
+The IMU values are quantised to the ADIS16407's LSBs and the GPS fix to the LS20031's NMEA
+resolution (1e-4 arc-minute, 0.1 m), as the register and NMEA paths of ``mavnav sitl`` would; the
+error models are ``sitl/sensors.py``'s, so a seed here is statistically (not bitwise) the same
+run as in the SITL. This is what makes 20 seeds × 6 scenarios × 2 models × 5 presets feasible.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from drivers import adis16407 as chip
+from drivers.samples import GpsFix, ImuSample, RangeSample
+from estimator.ekf import Ekf, EkfOptions
+from estimator.geodesy import GeoOrigin, ned_to_geodetic
+from estimator.measurements.baro_height import pressure_at_height
+from estimator.params import FilterParams
+from estimator.quaternion import euler_from_quat, quat_to_dcm, wrap_pi
+from mavnav.magnetic import EarthField
+from mavnav.pipeline import Pipeline, PipelineOptions
+from sitl.sensors import ISA_SEA_LEVEL_PA, GpsErrors, GpsModel, ImuErrors, SonarErrors, SonarModel
+from sitl.trajectory import GPS_OUTAGES, scenario
+
+RATE_HZ = 819.2
+START = (-22.0064, -47.8972, 856.0)
+GEOID = -5.8
+
+
+@dataclass
+class TruthArrays:
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    quat: np.ndarray
+    gyro: np.ndarray
+    force: np.ndarray
+    c_bn: np.ndarray
+
+
+@lru_cache(maxsize=8)
+def truth_arrays(name: str) -> TruthArrays:
+    traj = scenario(name)
+    t = np.arange(0.0, traj.duration_s, 1.0 / RATE_HZ)
+    states = [traj.state(float(x)) for x in t]
+    quat = np.array([s.quat for s in states])
+    return TruthArrays(t, np.array([s.pos_ned for s in states]), np.array([s.vel_ned for s in states]), quat,
+                       np.array([s.gyro_frd for s in states]), np.array([s.specific_force_frd for s in states]),
+                       np.array([quat_to_dcm(q) for q in quat]))
+
+
+@lru_cache(maxsize=1)
+def earth():
+    field = EarthField()
+    at = field.at(*START, 2026.0)
+    return at.field_ned_gauss, at.declination_rad
+
+
+def quantise(values: np.ndarray, lsb: float, bits: int) -> np.ndarray:
+    full = (1 << (bits - 1)) - 1
+    return np.clip(np.round(values / lsb), -full - 1, full) * lsb
+
+
+def imu_samples(truth: TruthArrays, rng: np.random.Generator, e: ImuErrors, field_ned) -> list[ImuSample]:
+    n = len(truth.t)
+    dt = 1.0 / RATE_HZ
+    gb = rng.normal(0, e.gyro_turn_on_bias_rad_s, 3) + np.cumsum(rng.standard_normal((n, 3)), 0) * (
+        e.gyro_bias_rw * math.sqrt(dt))
+    ab = rng.normal(0, e.accel_turn_on_bias_m_s2, 3) + np.cumsum(rng.standard_normal((n, 3)), 0) * (
+        e.accel_bias_rw * math.sqrt(dt))
+    root = math.sqrt(RATE_HZ)
+    gyro = truth.gyro + gb + rng.standard_normal((n, 3)) * np.array(e.gyro_density_rad_s_rthz) * root
+    accel = truth.force + ab + rng.standard_normal((n, 3)) * np.array(e.accel_density_m_s2_rthz) * root
+    mag = np.einsum("kji,j->ki", truth.c_bn, np.asarray(field_ned)) + e.mag_noise_gauss * rng.standard_normal((n, 3))
+    p0 = pressure_at_height(START[2], ISA_SEA_LEVEL_PA)
+    drift = np.cumsum(rng.standard_normal(n)) * e.baro_drift_pa_rts * math.sqrt(dt)
+    pressure = np.array([pressure_at_height(-d, p0) for d in truth.pos[:, 2]]) + drift + e.baro_noise_pa * \
+        rng.standard_normal(n)
+    gyro = quantise(gyro, chip.GYRO_SCALE_RAD_S[300], 14)
+    accel = quantise(accel, chip.ACCEL_M_S2_PER_LSB, 14)
+    mag = quantise(mag, chip.MAG_GAUSS_PER_LSB, 14)
+    pressure = np.round(pressure / (chip.BARO_LOW_PA_PER_LSB)) * chip.BARO_LOW_PA_PER_LSB
+    t_us = np.round(truth.t * 1e6).astype(np.int64)
+    return [ImuSample(int(t_us[k]), tuple(gyro[k]), tuple(accel[k]), tuple(mag[k]), float(pressure[k]), 30.0, 5.0)
+            for k in range(n)]
+
+
+def gps_fixes(name: str, truth: TruthArrays, rng: np.random.Generator, e: GpsErrors, origin: GeoOrigin):
+    model = GpsModel(rng, e)
+    outage = GPS_OUTAGES.get(name)
+    period = round(RATE_HZ / e.rate_hz)
+    lag = round(e.latency_s * RATE_HZ)
+    fixes = []
+    for k in range(0, len(truth.t), period):
+        err, vel_err = model.error()
+        t = truth.t[k]
+        if outage and outage[0] <= t < outage[1]:
+            continue
+        j = max(0, k - lag)
+        lat, lon, height = ned_to_geodetic(origin, truth.pos[j] + err)
+        lat = round(lat * 600000) / 600000        # 1e-4 arc-minute, as NMEA ddmm.mmmm
+        lon = round(lon * 600000) / 600000
+        vn, ve = truth.vel[j, 0] + vel_err[0], truth.vel[j, 1] + vel_err[1]
+        speed = round(math.hypot(vn, ve) * 3600 / 1852, 2) * 1852 / 3600
+        rx = int(round(t * 1e6))
+        fixes.append(GpsFix(rx - round(e.latency_s * 1e6), rx, "", lat, lon, round(height - GEOID, 1), GEOID, 1, 9,
+                            0.9, speed, round(math.degrees(math.atan2(ve, vn)) % 360, 2)))
+    return fixes
+
+
+def sonar_samples(truth: TruthArrays, rng: np.random.Generator, e: SonarErrors):
+    model = SonarModel(rng, e)
+    out = []
+    from sitl.trajectory import TruthState
+    for k in range(0, len(truth.t), round(RATE_HZ / 10)):
+        s = TruthState(truth.t[k], truth.pos[k], truth.vel[k], None, truth.quat[k], truth.gyro[k], truth.force[k])
+        r = model.range_m(s)
+        cm = 765 if math.isnan(r) else max(20, min(765, round(r * 100)))
+        out.append(RangeSample(int(round(truth.t[k] * 1e6)), cm / 100, 20 <= cm <= 765 and cm < 765, cm))
+    return out
+
+
+def run_once(name: str, seed: int, model: str, params: FilterParams, update_attitude: bool, gate: bool) -> dict:
+    """One simulated run; returns errors (RMS, max) and NEES per group."""
+    truth = truth_arrays(name)
+    field, declination = earth()
+    rng = np.random.default_rng(seed)
+    origin = GeoOrigin(START[0], START[1], START[2] + GEOID)
+    imu = imu_samples(truth, np.random.default_rng(rng.integers(2**63)), ImuErrors(), field)
+    fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), GpsErrors(), origin)
+    ranges = sonar_samples(truth, np.random.default_rng(rng.integers(2**63)), SonarErrors())
+    ekf = Ekf(EkfOptions(model=model, gate=gate, update_attitude=update_attitude), params)
+    pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination))
+    gi = si = 0
+    rows = []
+    every = round(RATE_HZ / 10)
+    for k, sample in enumerate(imu):
+        while gi < len(fixes) and fixes[gi].rx_t_us <= sample.t_us:
+            pipe.on_gps(fixes[gi])
+            gi += 1
+        while si < len(ranges) and ranges[si].t_us <= sample.t_us:
+            pipe.on_range(ranges[si])
+            si += 1
+        pipe.on_imu(sample)
+        if ekf.initialized and k % every == 0:
+            rows.append(_errors(ekf, truth, k))
+    return _summary(np.array(rows)) if rows else {}
+
+
+def _errors(ekf: Ekf, truth: TruthArrays, k: int) -> list[float]:
+    e_pos = ekf.position_ned - truth.pos[k]
+    e_vel = ekf.velocity_ned - truth.vel[k]
+    e_att = np.array([wrap_pi(float(a - b)) for a, b in zip(euler_from_quat(ekf.quaternion),
+                                                                 euler_from_quat(truth.quat[k]), strict=True)])
+    P = ekf.P
+    nees_pos = float(e_pos @ np.linalg.solve(P[0:3, 0:3], e_pos)) / 3
+    nees_vel = float(e_vel @ np.linalg.solve(P[3:6, 3:6], e_vel)) / 3
+    nees_att = float(e_att @ np.linalg.solve(ekf.pose_covariance()[3:6, 3:6], e_att)) / 3
+    return [*e_pos, *e_vel, *e_att, nees_pos, nees_vel, nees_att]
+
+
+def _summary(r: np.ndarray) -> dict:
+    horiz = np.hypot(r[:, 0], r[:, 1])
+    vel = np.linalg.norm(r[:, 3:6], axis=1)
+    rp = np.degrees(np.max(np.abs(r[:, 6:8]), axis=1))
+    yaw = np.degrees(np.abs(r[:, 8]))
+
+    def rms(x):
+        return float(np.sqrt(np.mean(x ** 2)))
+
+    return {"horiz_rms": rms(horiz), "horiz_max": float(horiz.max()), "down_rms": rms(r[:, 2]),
+            "down_max": float(np.abs(r[:, 2]).max()), "vel_rms": rms(vel), "vel_max": float(vel.max()),
+            "rp_rms": rms(rp), "rp_max": float(rp.max()), "yaw_rms": rms(yaw), "yaw_max": float(yaw.max()),
+            "nees_pos": float(np.mean(r[:, 9])), "nees_vel": float(np.mean(r[:, 10])),
+            "nees_att": float(np.mean(r[:, 11])),
+            "n_max": float(np.abs(r[:, 0]).max()), "e_max": float(np.abs(r[:, 1]).max()),
+            "vn_max": float(np.abs(r[:, 3]).max()), "ve_max": float(np.abs(r[:, 4]).max())}

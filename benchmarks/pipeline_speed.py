@@ -1,0 +1,94 @@
+"""SITL pipeline speed: throughput at --speedup max, the simulator's cost apart, and the bridge's
+CPU share of one core at real time (819.2 Hz IMU).
+
+Every loop callback is timed with perf_counter and booked to the simulator (world, fake
+autopilot, error sampling) or to the bridge (IMU read through the driver and fake SPI, GPS and
+sonar polls, links, the bridge's timers). The fakes' register work is booked to the bridge
+because the drivers call it; on the Odroid that time is the real SPI/I2C ioctl instead.
+
+    python benchmarks/pipeline_speed.py [--scenario box] [--seconds 60] [--realtime-seconds 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import resource
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from mavnav.config import load_config  # noqa: E402
+from sitl.runner import SitlOptions, SitlRun  # noqa: E402
+from tests.mavnav.mavlink.harness import config_copy  # noqa: E402
+
+SIMULATOR = ("latch_imu", "update_gps", "update_sonar", "pump", "_sample_errors", "_status")
+
+
+def timed_run(scenario: str, seconds: float, speedup: float) -> tuple[dict, float, float]:
+    config = load_config(config_copy(Path(tempfile.mkdtemp())))
+    sim = SitlRun(config, SitlOptions(scenario, seconds, speedup, 1, gcs="", status=False))
+    spent: dict[str, float] = defaultdict(float)
+
+    def wrap(callback):
+        name = getattr(callback, "__name__", "callback")
+        side = "simulator" if name in SIMULATOR else "bridge"
+
+        def timed():
+            t0 = time.perf_counter()
+            callback()
+            spent[side] += time.perf_counter() - t0
+        return timed
+
+    sim.loop._timers = [(t, p, s, e, period, wrap(cb)) for t, p, s, e, period, cb in sim.loop._timers]
+    for key in list(sim.loop.waiter.selector.get_map().values()):
+        sim.loop.waiter.selector.modify(key.fileobj, key.events, wrap(key.data))
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    sim.run()
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    sim.close()
+    return dict(spent), cpu, wall
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="box")
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--realtime-seconds", type=float, default=20.0)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    spent, cpu, wall = timed_run(args.scenario, args.seconds, 0.0)
+    rt_spent, rt_cpu, rt_wall = timed_run(args.scenario, args.realtime_seconds, 1.0)
+    bridge_share_max = spent["bridge"] / args.seconds
+    bridge_share_rt = rt_spent["bridge"] / rt_wall
+    lines = [
+        "# SITL pipeline speed",
+        "",
+        f"Command: `python benchmarks/pipeline_speed.py --scenario {args.scenario} --seconds {args.seconds:g} "
+        f"--realtime-seconds {args.realtime_seconds:g}`  ",
+        f"Machine: {platform.machine()}, Python {platform.python_version()}, {platform.system()} {platform.release()}, "
+        f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB  ",
+        f"Date: {time.strftime('%Y-%m-%d')}",
+        "",
+        "| run | simulated s | wall s | sim s per wall s | simulator CPU s | bridge CPU s | bridge share of one core |",
+        "|---|---|---|---|---|---|---|",
+        f"| --speedup max | {args.seconds:g} | {wall:.1f} | {args.seconds / wall:.2f} | {spent['simulator']:.1f} | "
+        f"{spent['bridge']:.1f} | {100 * bridge_share_max:.1f} % (per simulated second) |",
+        f"| --speedup 1 | {args.realtime_seconds:g} | {rt_wall:.1f} | {args.realtime_seconds / rt_wall:.2f} | "
+        f"{rt_spent['simulator']:.1f} | {rt_spent['bridge']:.1f} | {100 * bridge_share_rt:.1f} % "
+        f"(process total {100 * rt_cpu / rt_wall:.1f} %) |",
+        "",
+        f"Goal: bridge ≤ 10 % of one core at 819.2 Hz: {'met' if bridge_share_rt <= 0.10 else 'missed'}.",
+    ]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
