@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import multiprocessing
-import platform
 import sys
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from accuracy_sim import run_once  # noqa: E402
+from report import emit, header  # noqa: E402
 
 from mavnav.config import load_preset  # noqa: E402
 
@@ -63,14 +63,9 @@ def main() -> int:
         values = [r[key] for r in rows if r]
         return how(values) if values else float("nan")
 
-    lines = [
-        "# Accuracy: scenarios × models × presets",
-        "",
-        f"Command: `python benchmarks/accuracy.py --seeds {args.seeds} --workers {args.workers}`  ",
-        f"Machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, "
-        f"{platform.system()} {platform.release()}; {len(jobs)} runs in {wall / 60:.1f} min  ",
-        f"Date: {time.strftime('%Y-%m-%d')}",
-        "",
+    lines = header("Accuracy: scenarios × models × presets",
+                   f"python benchmarks/accuracy.py --seeds {args.seeds} --workers {args.workers}",
+                   f"; {len(jobs)} runs in {wall / 60:.1f} min") + [
         "Errors in each frame's own local NED (the GPS error at the first fix is the origin's offset; its "
         "Gauss–Markov drift afterwards, ≈ 2.5 m σ with τ = 300 s, is an error). RMS: mean over seeds; max: worst "
         "seed. NEES: mean of e·P⁻¹·e / dim (consistent 0.5–1.5).",
@@ -112,11 +107,7 @@ def main() -> int:
                 for s in args.scenarios}
         lines += ["", "NEES of model bias (allan-density), pos / vel / att, goal 0.5–1.5 on every scenario: "
                   + "; ".join(f"{s} {p:.1f} / {v:.1f} / {a:.1f}" for s, (p, v, a) in nees.items())]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
-    return 0
+    return emit(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ emitted an ODOMETRY (predict, fusions, encoding, ``sendto``), measured with ``pe
 from __future__ import annotations
 
 import argparse
-import platform
 import socket
 import sys
 import tempfile
@@ -19,7 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from report import emit, header  # noqa: E402
+
 from drivers.samples import RangeSample  # noqa: E402
 from mavnav.mavlink.links import UdpLink, parse_url  # noqa: E402
 from tests.mavnav.mavlink.harness import IMU_PERIOD_US, fix_at, make_bridge, rest_imu  # noqa: E402
@@ -60,27 +62,19 @@ def main() -> int:
         k += 1
     lat = np.array(latencies)
     p50, p99, worst = np.percentile(lat, 50), np.percentile(lat, 99), lat.max()
-    text = "\n".join([
-        "# Bridge latency: IMU sample in → ODOMETRY bytes out of the UDP socket",
-        "",
-        f"Command: `python benchmarks/bridge_latency.py --messages {args.messages}`  ",
-        f"Machine: {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, "
-        f"{platform.system()} {platform.release()}  ",
-        f"Date: {time.strftime('%Y-%m-%d')}",
-        "",
+    lines = header("Bridge latency: IMU sample in → ODOMETRY bytes out of the UDP socket",
+                   f"python benchmarks/bridge_latency.py --messages {args.messages}") + [
         "| messages | p50 µs | p99 µs | max µs | goal p99 |",
         "|---|---|---|---|---|",
         f"| {len(lat)} | {p50:.0f} | {p99:.0f} | {worst:.0f} | ≤ 2000 µs ({'met' if p99 <= 2000 else 'missed'}) |",
         "",
         f"The interval covers the predict, any fusion due at that sample, building and encoding ODOMETRY "
-        f"and the `sendto` on 127.0.0.1 ({received} datagrams were read back by the receiver).",
-    ]) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
+        f"and the `sendto` on 127.0.0.1 ({received} datagrams were read back by the receiver). The max shows the "
+        "rare stalls of a shared machine and Python's garbage collector; p99 is the steady state.",
+    ]
     link.close()
     receiver.close()
-    return 0
+    return emit(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ reference is first checked to compute the same numbers as the filter.
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import time
@@ -20,6 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import plain_reference as ref  # noqa: E402
+from report import emit, header  # noqa: E402
 
 from estimator.ekf import Ekf, EkfOptions  # noqa: E402
 from estimator.predict import process_noise_diag  # noqa: E402
@@ -119,13 +119,7 @@ def main() -> int:
             rows.append((model, step, us, reference[step], us / reference[step]))
     assign = median_us(lambda: None, n, r)
 
-    lines = [
-        "# Estimator speed",
-        "",
-        f"Command: `python benchmarks/estimator_speed.py --calls {n} --repeats {r}`  ",
-        f"Machine: {platform.machine()}, {platform.processor() or 'unknown CPU'}, Python {platform.python_version()}, "
-        f"numpy {np.__version__}, {platform.system()} {platform.release()}  ",
-        f"Date: {time.strftime('%Y-%m-%d')}  ",
+    lines = header("Estimator speed", f"python benchmarks/estimator_speed.py --calls {n} --repeats {r}") + [
         f"Median of {r} × {n} calls after warm-up. Filter calls include input checks, gating and the status record;",
         f"the plain reference ({Path(ref.__file__).name}) is the bare textbook math. Loop overhead {assign:.2f} µs "
         "is included in both.",
@@ -138,11 +132,7 @@ def main() -> int:
         verdict = "met" if ratio <= goal else "missed"
         lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | ≤ {goal} ({verdict}) |")
     lines += ["", NOTES]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
-    return 0
+    return emit(lines, args.out)
 
 
 if __name__ == "__main__":

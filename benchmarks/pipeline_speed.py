@@ -12,7 +12,6 @@ because the drivers call it; on the Odroid that time is the real SPI/I2C ioctl i
 from __future__ import annotations
 
 import argparse
-import platform
 import resource
 import sys
 import tempfile
@@ -20,7 +19,10 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from report import emit, header  # noqa: E402
+
 from mavnav.config import load_config  # noqa: E402
 from sitl.runner import SitlOptions, SitlRun  # noqa: E402
 from tests.mavnav.mavlink.harness import config_copy  # noqa: E402
@@ -64,15 +66,9 @@ def main() -> int:
     rt_spent, rt_cpu, rt_wall = timed_run(args.scenario, args.realtime_seconds, 1.0)
     bridge_share_max = spent["bridge"] / args.seconds
     bridge_share_rt = rt_spent["bridge"] / rt_wall
-    lines = [
-        "# SITL pipeline speed",
-        "",
-        f"Command: `python benchmarks/pipeline_speed.py --scenario {args.scenario} --seconds {args.seconds:g} "
-        f"--realtime-seconds {args.realtime_seconds:g}`  ",
-        f"Machine: {platform.machine()}, Python {platform.python_version()}, {platform.system()} {platform.release()}, "
-        f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB  ",
-        f"Date: {time.strftime('%Y-%m-%d')}",
-        "",
+    lines = header("SITL pipeline speed", f"python benchmarks/pipeline_speed.py --scenario {args.scenario} "
+                   f"--seconds {args.seconds:g} --realtime-seconds {args.realtime_seconds:g}",
+                   f", max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB") + [
         "| run | simulated s | wall s | sim s per wall s | simulator CPU s | bridge CPU s | bridge share of one core |",
         "|---|---|---|---|---|---|---|",
         f"| --speedup max | {args.seconds:g} | {wall:.1f} | {args.seconds / wall:.2f} | {spent['simulator']:.1f} | "
@@ -83,11 +79,7 @@ def main() -> int:
         "",
         f"Goal: bridge ≤ 10 % of one core at 819.2 Hz: {'met' if bridge_share_rt <= 0.10 else 'missed'}.",
     ]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
-    return 0
+    return emit(lines, args.out)
 
 
 if __name__ == "__main__":

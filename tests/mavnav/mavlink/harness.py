@@ -3,6 +3,7 @@ and a separate pymavlink connection acting as the ground station or autopilot.""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -17,6 +18,7 @@ from drivers.clock import SteppedClock  # noqa: E402
 from drivers.samples import GpsFix, ImuSample, RangeSample  # noqa: E402
 from mavnav.app import build_bridge  # noqa: E402
 from mavnav.config import load_config  # noqa: E402
+from mavnav.mavlink.links import UdpLink, parse_url  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 G = 9.80665
@@ -82,6 +84,20 @@ def make_bridge(tmp_path: Path, links: list, replace: dict[str, str] | None = No
     clock = SteppedClock(10_000_000)
     config = load_config(config_copy(tmp_path, replace))
     return clock, config, build_bridge(config, clock, links)
+
+
+@contextlib.contextmanager
+def gcs_bridge(tmp_path: Path, replace: dict[str, str] | None = None):
+    """A bridge whose only link is udpout to a pymavlink GCS on 127.0.0.1: (gcs, link, clock, bridge)."""
+    port = free_udp_port()
+    gcs = Peer(f"udpin:127.0.0.1:{port}")
+    link = UdpLink(parse_url(f"udpout:127.0.0.1:{port}"))
+    clock, _, bridge = make_bridge(tmp_path, [link], replace)
+    try:
+        yield gcs, link, clock, bridge
+    finally:
+        gcs.close()
+        link.close()
 
 
 def rest_imu(t_us: int) -> ImuSample:

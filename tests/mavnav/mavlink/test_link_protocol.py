@@ -23,7 +23,7 @@ def bridged(tmp_path, replace=None):
     port = free_udp_port()
     peer = Peer(f"udpin:127.0.0.1:{port}")
     link = UdpLink(parse_url(f"udpout:127.0.0.1:{port}"))
-    clock, config, bridge = make_bridge(tmp_path, [link], replace)
+    clock, _, bridge = make_bridge(tmp_path, [link], replace)
     return peer, link, clock, bridge
 
 

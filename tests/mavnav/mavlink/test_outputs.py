@@ -4,19 +4,13 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavnav.mavlink.links import UdpLink, parse_url
-from tests.mavnav.mavlink.harness import Peer, drive, free_udp_port, make_bridge
+from tests.mavnav.mavlink.harness import drive, gcs_bridge
 
 
 @pytest.fixture
 def gcs_and_bridge(tmp_path):
-    port = free_udp_port()
-    gcs = Peer(f"udpin:127.0.0.1:{port}")
-    link = UdpLink(parse_url(f"udpout:127.0.0.1:{port}"))
-    clock, config, bridge = make_bridge(tmp_path, [link])
-    yield gcs, clock, config, bridge
-    gcs.close()
-    link.close()
+    with gcs_bridge(tmp_path) as (gcs, _, clock, bridge):
+        yield gcs, clock, None, bridge
 
 
 def rate(messages, stamp) -> float:

@@ -10,9 +10,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from estimator.params import param_schema
-from mavnav.mavlink.links import UdpLink, parse_url
 from mavnav.mavlink.param_store import load_values
-from tests.mavnav.mavlink.harness import Peer, drive, free_udp_port, make_bridge
+from tests.mavnav.mavlink.harness import drive, gcs_bridge, make_bridge
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 COUNT = len(param_schema()) + 2
@@ -20,15 +19,10 @@ COUNT = len(param_schema()) + 2
 
 @pytest.fixture
 def setup(tmp_path):
-    port = free_udp_port()
-    gcs = Peer(f"udpin:127.0.0.1:{port}")
-    link = UdpLink(parse_url(f"udpout:127.0.0.1:{port}"))
-    clock, config, bridge = make_bridge(tmp_path, [link])
-    drive(bridge, clock, 1.2, peers=[gcs])
-    gcs.drain(0.1)
-    yield gcs, clock, bridge, tmp_path
-    gcs.close()
-    link.close()
+    with gcs_bridge(tmp_path) as (gcs, _, clock, bridge):
+        drive(bridge, clock, 1.2, peers=[gcs])
+        gcs.drain(0.1)
+        yield gcs, clock, bridge, tmp_path
 
 
 def exchange(gcs, bridge, clock, send, seconds=0.3):

@@ -1,0 +1,26 @@
+"""The header every benchmark result file starts with, and writing it out."""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def header(title: str, command: str, extra: str = "") -> list[str]:
+    """Title, the command that produced the file, the machine and the date."""
+    machine = (f"{platform.machine()}, {platform.processor() or 'unknown CPU'}, Python {platform.python_version()}, "
+               f"numpy {np.__version__}, {platform.system()} {platform.release()}")
+    return [f"# {title}", "", f"Command: `{command}`  ", f"Machine: {machine}{extra}  ",
+            f"Date: {time.strftime('%Y-%m-%d')}", ""]
+
+
+def emit(lines: list[str], out: Path | None) -> int:
+    """Print the report and write it to ``out`` when given; returns the exit code."""
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if out:
+        out.write_text(text)
+    return 0
