@@ -52,7 +52,7 @@ def bridge_options(config: Config) -> BridgeOptions:
     frame = messages.FRAMES[messages.PROFILE_FRAME[m.profile]]
     return BridgeOptions(m.system_id, m.component_id, frame, messages.ESTIMATOR_TYPES[m.estimator_type],
                          m.odometry_rate_hz, m.attitude_rate_hz, m.forward, config.sonar.min_range_m,
-                         config.sonar.max_range_m)
+                         config.sonar.max_range_m, m.raw_imu_rate_hz, m.raw_gps)
 
 
 def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None) -> Bridge:

@@ -40,6 +40,8 @@ class BridgeOptions:
     forward: bool = True
     sonar_min_m: float = 0.20
     sonar_max_m: float = 7.65
+    raw_imu_rate_hz: float = 0.0
+    raw_gps: bool = False
 
 
 def output_specs(options: BridgeOptions) -> list[ParamSpec]:
@@ -65,6 +67,7 @@ class Bridge:
                  links: list, persist=None) -> None:
         self.pipeline = pipeline
         self.ekf = pipeline.ekf
+        pipeline.on_status = self.on_fusion
         self.codec = codec
         self.clock = clock
         self.options = options
@@ -74,7 +77,8 @@ class Bridge:
         self.rates = {"odometry_rate_hz": options.odometry_rate_hz, "attitude_rate_hz": options.attitude_rate_hz}
         self._statustext: deque[tuple[int, str]] = deque(maxlen=16)
         self._recent_text: dict[str, int] = {}
-        self._next = {"odometry": 0, "attitude": 0, "heartbeat": 0, "statustext": 0}
+        self._next = {"odometry": 0, "attitude": 0, "heartbeat": 0, "statustext": 0, "raw_imu": 0}
+        self._gated: dict[str, bool] = {}
         self._bridge_specs = output_specs(options)
         self.params = ParamServer(options.system_id, options.component_id, list(param_schema()) + self._bridge_specs,
                                   self.param_value, self.apply_params, persist or (lambda values: None), self.notify)
@@ -107,6 +111,8 @@ class Bridge:
         self.health.seen("imu", sample.t_us)
         self.pipeline.on_imu(sample)
         now = sample.t_us
+        if self.options.raw_imu_rate_hz > 0 and self._due("raw_imu", now, self.options.raw_imu_rate_hz):
+            self.send(messages.highres_imu(sample))
         if not self.ekf.initialized:
             return
         if self._due("odometry", now, self.rates["odometry_rate_hz"]):
@@ -118,6 +124,19 @@ class Bridge:
     def on_gps(self, fix: GpsFix) -> None:
         self.health.seen("gps", fix.rx_t_us)
         self.pipeline.on_gps(fix)
+        if self.options.raw_gps:
+            self.send(messages.gps_raw_int(fix))
+
+    def on_fusion(self, status) -> None:
+        """Announce when a sensor starts or stops being refused by the innovation gate."""
+        gated = status.reason == "gate"
+        if gated != self._gated.get(status.sensor, False):
+            self._gated[status.sensor] = gated
+            if gated:
+                # no numbers in the text: a flapping sensor is then announced once per 5 s
+                self.notify(mavlink2.MAV_SEVERITY_WARNING, f"EKF: {status.sensor} rejected by gate")
+            else:
+                self.notify(mavlink2.MAV_SEVERITY_INFO, f"EKF: {status.sensor} accepted again")
 
     def on_range(self, sample: RangeSample) -> None:
         if sample.valid:

@@ -30,7 +30,6 @@ class ImuConfig:
                                 doc="SCLK; the ADIS16407 allows 1 MHz in normal mode")
     gyro_range_dps: int = setting(300, choices=(75, 150, 300), unit="deg/s")
     sample_rate_hz: float = setting(819.2, min=1.0, max=819.2, unit="Hz")
-    data_ready_gpio: str = setting("", doc="optional DIO1 line as 'gpiochipN:LINE'; empty polls")
 
 
 @dataclass(frozen=True)
@@ -94,6 +93,8 @@ class MavlinkConfig:
     component_id: int = setting(191, choices=(191, 197))
     odometry_rate_hz: float = setting(30.0, min=1.0, max=50.0, unit="Hz")
     attitude_rate_hz: float = setting(50.0, min=0.0, max=100.0, unit="Hz")
+    raw_imu_rate_hz: float = setting(0.0, min=0.0, max=819.2, unit="Hz", doc="HIGHRES_IMU stream for a GCS; 0 off")
+    raw_gps: bool = setting(False, doc="GPS_RAW_INT for every fix (for a GCS)")
     estimator_type: str = setting("VIO", choices=("VIO", "VISION", "NAIVE", "MOCAP", "LIDAR"))
     params_file: str = setting("params.toml")
     signing_key_file: str = setting("", doc="32-byte key or passphrase file (mode 0600); empty: no signing")

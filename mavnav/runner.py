@@ -90,10 +90,12 @@ class Navigator:
         pos = ekf.position_ned if ekf.initialized else [float("nan")] * 3
         imu_stats = getattr(self.imu, "stats", None)
         lost = f" lost {imu_stats.lost} rep {imu_stats.repeated}" if imu_stats is not None else ""
+        drops = sum(link.stats.drops for link in self.bridge.links)
         stamp = f"t={now / 1e6:8.1f}s " if with_time else ""
         return (f"{stamp}imu {(p.imu - imu0) / dt:6.1f}Hz{lost} gps {(p.gps - gps0) / dt:4.1f}Hz "
                 f"sonar {(p.sonar_valid + p.sonar_invalid - sonar0) / dt:4.1f}Hz "
-                f"gated {sum(ekf.rejected.values())} resets {ekf.reset_counter} overruns {self.loop.overruns} "
+                f"rejected {sum(ekf.rejected.values())} resets {ekf.reset_counter} overruns {self.loop.overruns} "
+                f"drops {drops} "
                 f"NED [{pos[0]:7.2f} {pos[1]:7.2f} {pos[2]:6.2f}]")
 
     def print_status(self) -> None:

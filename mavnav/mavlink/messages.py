@@ -71,3 +71,26 @@ def param_value(name: str, value: float, count: int, index: int):
 
 def timesync_reply(now_ns: int, ts1: int):
     return mavlink2.MAVLink_timesync_message(now_ns, ts1)
+
+
+def highres_imu(sample) -> object:
+    """Raw IMU for a ground station or a log: accel m/s², gyro rad/s, mag gauss, pressure hPa, FRD.
+
+    ``fields_updated`` marks the nine inertial/magnetic fields, abs_pressure and temperature as fresh
+    (0x01FF | 0x0200 | 0x1000); differential pressure and pressure altitude are not measured.
+    """
+    ax, ay, az = sample.accel_m_s2
+    gx, gy, gz = sample.gyro_rad_s
+    mx, my, mz = sample.mag_gauss
+    return mavlink2.MAVLink_highres_imu_message(sample.t_us, ax, ay, az, gx, gy, gz, mx, my, mz,
+                                                sample.pressure_pa / 100.0, 0.0, 0.0, sample.temperature_c,
+                                                0x13FF, 0)
+
+
+def gps_raw_int(fix) -> object:
+    """A GPS fix as GPS_RAW_INT: degE7, mm MSL, cm/s, cdeg; eph from HDOP (cm, ×100)."""
+    vel = 65535 if fix.speed_m_s is None else min(65534, round(fix.speed_m_s * 100))
+    cog = 65535 if fix.course_deg is None else round(fix.course_deg * 100) % 36000
+    return mavlink2.MAVLink_gps_raw_int_message(fix.t_us, 3, round(fix.lat_deg * 1e7), round(fix.lon_deg * 1e7),
+                                                round(fix.alt_msl_m * 1000), min(65534, round(fix.hdop * 100)), 65535,
+                                                vel, cog, fix.satellites, round(fix.height_m * 1000), 0, 0, 0, 0, 0)

@@ -110,3 +110,73 @@ def test_malformed_bytes_never_crash_the_loop(tmp_path):
     assert bridge.stats.bad_frames > 0 and peer.of("ODOMETRY")
     assert "EKF_SONAR_SIG" in [m.param_id for m in peer.of("PARAM_VALUE")]
     peer.close()
+
+
+def test_tcp_client_link_connects_and_reconnects(tmp_path):
+    import socket
+    import time
+
+    from mavnav.mavlink.links import TcpLink
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+    link = TcpLink(parse_url(f"tcp:127.0.0.1:{port}"))
+    clock, _, bridge = make_bridge(tmp_path, [link])
+
+    def accept_and_read():
+        conn, _ = server.accept()
+        conn.settimeout(2.0)
+        for _ in range(50):
+            drive(bridge, clock, 0.05)
+            time.sleep(0.01)
+            try:
+                if conn.recv(65536):
+                    return conn
+            except TimeoutError:
+                pass
+        raise AssertionError("nothing arrived over TCP")
+
+    drive(bridge, clock, 0.05)
+    conn = accept_and_read()
+    conn.close()                              # the autopilot goes away...
+    for _ in range(20):
+        drive(bridge, clock, 0.2)             # writes fail, the link drops and retries every second
+        time.sleep(0.01)
+    assert link.stats.errors >= 1
+    conn = accept_and_read()                  # ...and comes back
+    conn.close()
+    server.close()
+    link.close()
+
+
+def test_optional_raw_streams_for_a_gcs(tmp_path):
+    replace = {"estimator_type = \"VIO\"": "estimator_type = \"VIO\"\nraw_imu_rate_hz = 50.0\nraw_gps = true"}
+    peer, link, clock, bridge = bridged(tmp_path, replace)
+    drive(bridge, clock, 2.0, peers=[peer])
+    peer.drain(0.2)
+    imu, gps = peer.of("HIGHRES_IMU"), peer.of("GPS_RAW_INT")
+    assert 90 <= len(imu) <= 110 and imu[-1].zacc == pytest.approx(-9.80665, abs=1e-3)
+    assert imu[-1].abs_pressure == pytest.approx(913.0, abs=0.1) and imu[-1].fields_updated == 0x13FF
+    assert 18 <= len(gps) <= 22 and gps[-1].lat == -220064000 and gps[-1].alt == 856000 and gps[-1].fix_type == 3
+    peer.close()
+    link.close()
+
+
+def test_gate_rejection_is_announced_once(tmp_path):
+    peer, link, clock, bridge = bridged(tmp_path)
+    drive(bridge, clock, 2.0, peers=[peer])
+    from tests.mavnav.mavlink.harness import fix_at
+    jumped = fix_at(clock.now_us())
+    from dataclasses import replace as dc_replace
+    for _ in range(5):
+        clock.advance_us(100_000)
+        bridge.on_gps(dc_replace(jumped, lat_deg=jumped.lat_deg + 0.001, rx_t_us=clock.now_us()))
+        drive(bridge, clock, 0.1, peers=[peer])
+    drive(bridge, clock, 2.0, peers=[peer])
+    peer.drain(0.2)
+    texts = [m.text for m in peer.of("STATUSTEXT")]
+    assert sum("gps_pos rejected by gate" in t for t in texts) == 1
+    peer.close()
+    link.close()
