@@ -14,6 +14,10 @@ backs off (0.5 s doubling to 5 s), reopens and resends the whole configuration.
 
 Bad lines (no/incorrect checksum, junk, truncation, unparsable fields) are dropped and counted.
 No-fix sentences (GGA quality 0, RMC status V) never produce a fix.
+
+Fixes are quantised to GPS_RAW_INT's resolution (1e-7°, 1 mm, 1 cm/s, 0.01°), far below the
+receiver's own (1e-4 arc-minute ≈ 0.2 m, 0.1 m, 0.01 kn), so a recorded fix replays to the
+identical number.
 """
 
 from __future__ import annotations
@@ -210,8 +214,14 @@ class Ls20031:
         self.stats.fixes += 1
         return GpsFix(
             t_us=now - self._latency_us, rx_t_us=now, utc_time=utc,
-            lat_deg=float(msg.latitude), lon_deg=float(msg.longitude),
-            alt_msl_m=float(msg.altitude), geoid_sep_m=float(msg.geo_sep or 0.0),
-            quality=quality, satellites=int(msg.num_sats or 0), hdop=float(msg.horizontal_dil or 99.0),
-            speed_m_s=speed, course_deg=course,
+            lat_deg=_grid(msg.latitude, 1e7), lon_deg=_grid(msg.longitude, 1e7),
+            alt_msl_m=_grid(msg.altitude, 1000), geoid_sep_m=_grid(msg.geo_sep or 0.0, 1000),
+            quality=quality, satellites=int(msg.num_sats or 0), hdop=_grid(msg.horizontal_dil or 99.0, 100),
+            speed_m_s=None if speed is None else _grid(speed, 100),
+            course_deg=None if course is None else (round(course * 100) % 36000) / 100,
         )
+
+
+def _grid(value, per_unit: float) -> float:
+    """``value`` rounded to 1/per_unit (GPS_RAW_INT's resolution for that field)."""
+    return round(float(value) * per_unit) / per_unit

@@ -55,13 +55,16 @@ def bridge_options(config: Config) -> BridgeOptions:
                          config.sonar.max_range_m, m.raw_imu_rate_hz, m.raw_gps)
 
 
-def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None) -> Bridge:
-    """The bridge with persisted parameters applied; a bad params file is a ConfigError."""
+def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None, persist: bool = True) -> Bridge:
+    """The bridge with persisted parameters applied; a bad params file is a ConfigError.
+
+    ``persist=False`` (replay) reads the params file but never writes it.
+    """
     ekf = build_ekf(config)
     pipeline = build_pipeline(config, ekf, declination_fn)
     params_path = resolve_path(config, config.mavlink.params_file)
     bridge = Bridge(pipeline, build_codec(config), clock, bridge_options(config), links,
-                    persist=lambda values: save_values(params_path, values))
+                    persist=(lambda values: save_values(params_path, values)) if persist else None)
     stored = load_values(params_path)
     known = {s.name for s in bridge.params.specs}
     for name, value in stored.items():

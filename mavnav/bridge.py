@@ -10,6 +10,7 @@ PARAM_VALUE paced, STATUSTEXT rate limited (2/s, repeats within 5 s dropped).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -83,6 +84,7 @@ class Bridge:
         self.params = ParamServer(options.system_id, options.component_id, list(param_schema()) + self._bridge_specs,
                                   self.param_value, self.apply_params, persist or (lambda values: None), self.notify)
         self.sinks: list = []          # callables(bytes) that see every frame we send (recorder)
+        self.recorders: list = []      # objects with imu(sample) / gps(fix), fed raw sensor samples
 
     # -- parameters --------------------------------------------------------------------------------
     def param_value(self, name: str) -> float:
@@ -108,9 +110,14 @@ class Bridge:
 
     # -- sensors ------------------------------------------------------------------------------------
     def on_imu(self, sample: ImuSample) -> None:
+        for recorder in self.recorders:
+            recorder.imu(sample)
         self.health.seen("imu", sample.t_us)
+        started = self.ekf.initialized
         self.pipeline.on_imu(sample)
         now = sample.t_us
+        if not started and self.ekf.initialized:
+            self._announce_start()
         if self.options.raw_imu_rate_hz > 0 and self._due("raw_imu", now, self.options.raw_imu_rate_hz):
             self.send(messages.highres_imu(sample))
         if not self.ekf.initialized:
@@ -121,7 +128,21 @@ class Bridge:
         if self.rates["attitude_rate_hz"] > 0 and self._due("attitude", now, self.rates["attitude_rate_hz"]):
             self.send(messages.attitude_quaternion(self.ekf, now // 1000))
 
+    def _announce_start(self) -> None:
+        """The filter started: say where, and record the declination used (replay reads it back)."""
+        origin = self.pipeline.origin
+        decl = self.pipeline.options.declination_rad
+        self.send(mavlink2.MAVLink_named_value_float_message(self.ekf_time_ms(), b"MAG_DECL", decl))
+        self.notify(mavlink2.MAV_SEVERITY_INFO, f"EKF started {origin.lat_deg:.5f} {origin.lon_deg:.5f} "
+                                                f"decl {math.degrees(decl):.1f}")
+
+    def ekf_time_ms(self) -> int:
+        last = self.pipeline.last_imu
+        return last.t_us // 1000 if last is not None else 0
+
     def on_gps(self, fix: GpsFix) -> None:
+        for recorder in self.recorders:
+            recorder.gps(fix)
         self.health.seen("gps", fix.rx_t_us)
         self.pipeline.on_gps(fix)
         if self.options.raw_gps:

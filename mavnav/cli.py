@@ -16,7 +16,7 @@ from pathlib import Path
 COMMANDS: dict[str, tuple[str | None, str]] = {
     "run": ("run_cmd", "run the bridge on the real buses of the companion computer"),
     "sitl": ("sitl_cmd", "software-in-the-loop: simulated vehicle -> real drivers -> EKF -> MAVLink"),
-    "replay": (None, "run the estimator over a recorded .tlog"),
+    "replay": ("replay_cmd", "run the estimator over a recorded .tlog"),
     "import": (None, "convert a PX4 ULog or ArduPilot .bin into a .tlog"),
     "compare": (None, "compare our estimate with a reference or truth"),
     "allan": (None, "Allan deviation of recorded IMU data, and a noise preset from it"),

@@ -99,7 +99,8 @@ class Pipeline:
         self._last_range = sample
         if sample.valid:
             self.stats.sonar_valid += 1
-            self._last_valid_range_us = sample.t_us
+            # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
+            self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
             self._sonar.append(sample)
         else:
             self.stats.sonar_invalid += 1
@@ -142,6 +143,8 @@ class Pipeline:
         if self.options.declination_fn is not None:
             self.options.declination_rad = self.options.declination_fn(self.origin.lat_deg, self.origin.lon_deg,
                                                                        self.origin.alt_m)
+        # float32 precision (1e-7 rad): the value a record's NAMED_VALUE_FLOAT MAG_DECL carries exactly
+        self.options.declination_rad = float(np.float32(self.options.declination_rad))
         has_mag = math.isfinite(float(np.sum(mag))) and np.hypot(mag[0], mag[1]) > 1e-6
         q = align(accel, mag if has_mag else None, self.options.declination_rad)
         p = self.ekf.params

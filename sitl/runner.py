@@ -46,6 +46,7 @@ class SitlOptions:
     gcs: str = ""
     autopilot: str = ""           # empty: the fake autopilot on a pty
     status: bool = True
+    record: str = ""              # .tlog: sensors, outputs and the truth (as component 1's reference)
 
 
 @dataclass
@@ -109,6 +110,11 @@ class SitlRun:
                                    c.mavlink.status_rate_hz, 0.0)
         if self.autopilot is not None:
             self.autopilot.attach(self.loop)
+        self.recorder = None
+        if options.record:
+            from mavnav.recorder import Recorder
+
+            self.recorder = Recorder(self.bridge, options.record, self.clock)
         self.errors = ErrorLog()
         self.loop.every(100_000, self._sample_errors, priority=8)
         if options.status:
@@ -124,9 +130,11 @@ class SitlRun:
 
     def _sample_errors(self) -> None:
         ekf = self.bridge.ekf
+        truth = self.world.truth()
+        if self.recorder is not None:
+            self.recorder.truth(self.clock.now_us(), truth.pos_ned, truth.vel_ned, truth.quat, truth.gyro_frd)
         if not ekf.initialized:
             return
-        truth = self.world.truth()
         pos = ekf.position_ned
         est = euler_from_quat(ekf.quaternion)
         tru = euler_from_quat(truth.quat)
@@ -152,6 +160,8 @@ class SitlRun:
         return self.errors.table()
 
     def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
         self.gps.close()
         for link in self.links:
             link.close()

@@ -94,3 +94,12 @@ def gps_raw_int(fix) -> object:
     return mavlink2.MAVLink_gps_raw_int_message(fix.t_us, 3, round(fix.lat_deg * 1e7), round(fix.lon_deg * 1e7),
                                                 round(fix.alt_msl_m * 1000), min(65534, round(fix.hdop * 100)), 65535,
                                                 vel, cog, fix.satellites, round(fix.height_m * 1000), 0, 0, 0, 0, 0)
+
+
+def reference(t_us: int, pos_ned, vel_ned, quat, rates) -> list:
+    """A reference estimate (an autopilot's, or SITL truth) as LOCAL_POSITION_NED + ATTITUDE_QUATERNION."""
+    w, x, y, z = convert.normalized_quaternion(quat)
+    return [mavlink2.MAVLink_local_position_ned_message(t_us // 1000, *(float(v) for v in pos_ned),
+                                                        *(float(v) for v in vel_ned)),
+            mavlink2.MAVLink_attitude_quaternion_message(t_us // 1000, w, x, y, z, *(float(r) for r in rates),
+                                                         [0.0, 0.0, 0.0, 0.0])]

@@ -1,0 +1,62 @@
+"""``mavnav replay IN.tlog -o OUT.tlog``: the estimator over recorded sensors, as fast as possible."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from mavnav.settings import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from mavnav.cli import default_config_dir
+
+    parser.add_argument("input", type=Path)
+    parser.add_argument("-o", "--output", type=Path, required=True)
+    parser.add_argument("--config", default=str(default_config_dir() / "sitl.toml"))
+    parser.add_argument("--model", choices=("thesis", "bias"))
+    parser.add_argument("--preset", help="noise preset name (config/noise/NAME.toml)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a parameter, repeatable")
+    parser.add_argument("--sensor-component", type=int, help="use sensors from this component only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from estimator.params import ParamError
+    from mavnav.config import load_config, load_preset, preset_path
+    from mavnav.replay import replay
+
+    try:
+        config = load_config(args.config)
+        estimator = config.estimator
+        if args.model:
+            estimator = replace(estimator, model=args.model)
+        if args.preset:
+            estimator = replace(estimator, preset=args.preset)
+        config = replace(config, estimator=estimator)
+        load_preset(preset_path(config), config.imu.sample_rate_hz)
+        changes = {}
+        for item in args.set:
+            name, sep, value = item.partition("=")
+            if not sep:
+                raise ConfigError(f"--set {item!r}: expected NAME=VALUE")
+            changes[name.strip()] = float(value)
+    except (ConfigError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if not args.input.exists():
+        print(f"error: {args.input}: no such file", file=sys.stderr)
+        return 1
+    t0 = time.perf_counter()
+    try:
+        result = replay(config, args.input, args.output, args.sensor_component, progress=sys.stderr.isatty(),
+                        changes=changes)
+    except ParamError as exc:
+        print(f"error: --set: {exc}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - t0
+    print(f"replayed {result.imu} IMU samples, {result.gps} GPS fixes, {result.ranges} ranges in {wall:.1f} s; "
+          f"wrote {result.outputs} frames to {args.output}")
+    return 0

@@ -1,0 +1,50 @@
+"""Recording: raw sensors and the bridge's outputs into one .tlog, never blocking the loop.
+
+Raw sensors go in as standard messages from our component: HIGHRES_IMU per IMU sample (accel m/s²,
+gyro rad/s, mag gauss, abs_pressure hPa, temperature; time_usec = the sample's time), GPS_RAW_INT
+per fix (time_usec = the fix's validity time; the frame's tlog stamp is when it arrived),
+DISTANCE_SENSOR per sonar reading (as sent). Everything the bridge sends (ODOMETRY,
+ATTITUDE_QUATERNION, HEARTBEAT, ...) follows through the bridge's sinks. Frames are written in the
+order things happened, which is what replay needs to reproduce the live run exactly.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mavnav.mavlink import messages
+from mavnav.tlog import TlogWriter
+
+
+class Recorder:
+    def __init__(self, bridge, path: str | Path, clock) -> None:
+        self._bridge = bridge
+        self._clock = clock
+        self.writer = TlogWriter(path)
+        self._encode = bridge.codec.encode
+        bridge.sinks.append(self._on_sent)
+        bridge.recorders.append(self)
+
+    def _on_sent(self, frame: bytes) -> None:
+        self.writer.write(self._clock.now_us(), frame)
+
+    def imu(self, sample) -> None:
+        self.writer.write(sample.t_us, self._encode(messages.highres_imu(sample)))
+
+    def gps(self, fix) -> None:
+        self.writer.write(fix.rx_t_us, self._encode(messages.gps_raw_int(fix)))
+
+    def truth(self, t_us: int, pos_ned, vel_ned, quat, rates) -> None:
+        """SITL truth as the reference (component 1's LOCAL_POSITION_NED and ATTITUDE_QUATERNION)."""
+        for msg in messages.reference(t_us, pos_ned, vel_ned, quat, rates):
+            self.writer.write(t_us, msg.pack(self._reference_mav()))
+
+    def _reference_mav(self):
+        if not hasattr(self, "_ref"):
+            from pymavlink.dialects.v20 import common as mavlink2
+
+            self._ref = mavlink2.MAVLink(None, srcSystem=self._bridge.options.system_id, srcComponent=1)
+        return self._ref
+
+    def close(self) -> None:
+        self.writer.close()

@@ -1,0 +1,121 @@
+"""Replay: run the estimator and bridge over recorded sensors as fast as possible.
+
+Sensor messages are read in file order (the order the live run saw them) and turned back into
+driver samples: HIGHRES_IMU → ImuSample, GPS_RAW_INT → GpsFix (validity time from time_usec,
+arrival time from the tlog stamp), DISTANCE_SENSOR → RangeSample. Samples recorded by our own
+component are snapped back onto the ADIS16407's LSB grid (HIGHRES_IMU holds float32), which
+makes a replay of a mavnav record bit-identical to the live run. The bridge's outputs go to the
+output .tlog with the same timestamps. ``time_usec``/``time_boot_ms`` are sensor time; the tlog
+stamp is used only for the GPS arrival time.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from drivers import adis16407 as chip
+from drivers.clock import SteppedClock
+from drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.app import build_bridge
+from mavnav.config import Config
+from mavnav.tlog import TlogWriter, read_tlog
+
+SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
+
+
+def imu_from_message(msg, on_adis_grid: bool) -> ImuSample:
+    gyro = (msg.xgyro, msg.ygyro, msg.zgyro)
+    accel = (msg.xacc, msg.yacc, msg.zacc)
+    mag = (msg.xmag, msg.ymag, msg.zmag)
+    pressure = msg.abs_pressure * 100.0
+    temperature = msg.temperature
+    if on_adis_grid:
+        g = chip.GYRO_SCALE_RAD_S[300]
+        gyro = tuple(round(v / g) * g for v in gyro)
+        accel = tuple(round(v / chip.ACCEL_M_S2_PER_LSB) * chip.ACCEL_M_S2_PER_LSB for v in accel)
+        mag = tuple(round(v / chip.MAG_GAUSS_PER_LSB) * chip.MAG_GAUSS_PER_LSB for v in mag)
+        whole = int(pressure // chip.BARO_PA_PER_LSB)
+        frac = round((pressure - whole * chip.BARO_PA_PER_LSB) / (chip.BARO_LOW_PA_PER_LSB / 256.0) / 256) * 256
+        pressure = whole * chip.BARO_PA_PER_LSB + frac * (chip.BARO_LOW_PA_PER_LSB / 256.0)
+        temperature = round((temperature - 25.0) / chip.TEMP_C_PER_LSB) * chip.TEMP_C_PER_LSB + 25.0
+    return ImuSample(msg.time_usec, gyro, accel, mag, pressure, temperature, 5.0)
+
+
+def gps_from_message(msg, rx_t_us: int) -> GpsFix:
+    speed = None if msg.vel == 65535 else msg.vel / 100
+    course = None if msg.cog == 65535 else msg.cog / 100
+    alt = msg.alt / 1000
+    geoid = (msg.alt_ellipsoid - msg.alt) / 1000 if msg.alt_ellipsoid else 0.0
+    return GpsFix(msg.time_usec, rx_t_us, "", msg.lat / 1e7, msg.lon / 1e7, alt, geoid, 1, msg.satellites_visible,
+                  msg.eph / 100, speed, course)
+
+
+def range_from_message(msg) -> RangeSample:
+    valid = msg.signal_quality != 1 and msg.min_distance <= msg.current_distance <= msg.max_distance
+    return RangeSample(msg.time_boot_ms * 1000, msg.current_distance / 100, valid, msg.current_distance)
+
+
+def recorded_declination(path: Path) -> float | None:
+    """The declination a recorded run used (its NAMED_VALUE_FLOAT MAG_DECL, rad), if any."""
+    for _, msg in read_tlog(path):
+        if msg.get_type() == "NAMED_VALUE_FLOAT" and msg.name == "MAG_DECL":
+            return msg.value
+    return None
+
+
+@dataclass
+class ReplayResult:
+    imu: int = 0
+    gps: int = 0
+    ranges: int = 0
+    outputs: int = 0
+
+
+def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
+           changes: dict[str, float] | None = None):
+    """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.
+
+    ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET.
+    """
+    clock = SteppedClock(0)
+    bridge = build_bridge(config, clock, [], declination_fn=None, persist=False)
+    declination = recorded_declination(src)
+    if declination is not None:      # the live run's (e.g. from the WMM at its first fix)
+        bridge.pipeline.options.declination_rad = declination
+    if changes:
+        bridge.apply_params(changes)
+    ours = config.mavlink.component_id
+    writer = TlogWriter(dst)
+    bridge.sinks.append(lambda frame: writer.write(clock.now_us(), frame))
+    result = ReplayResult()
+    tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
+    for n, (stamp, msg) in enumerate(read_tlog(src)):
+        kind = msg.get_type()
+        if kind not in SENSORS:
+            continue
+        component = msg.get_srcComponent()
+        if sensor_component is not None and component != sensor_component:
+            continue
+        if kind == "HIGHRES_IMU":
+            sample = imu_from_message(msg, component == ours)
+            clock.set_us(max(clock.now_us(), sample.t_us))
+            bridge.on_imu(sample)
+            result.imu += 1
+            if result.imu % tick_every == 0:
+                bridge.tick()
+        elif kind == "GPS_RAW_INT" and msg.fix_type >= 2:
+            clock.set_us(max(clock.now_us(), stamp))
+            bridge.on_gps(gps_from_message(msg, stamp))
+            result.gps += 1
+        elif kind == "DISTANCE_SENSOR":
+            bridge.on_range(range_from_message(msg))
+            result.ranges += 1
+        if progress and n % 20000 == 0:
+            sys.stderr.write(f"\rreplay: {result.imu} IMU samples, {result.gps} fixes")
+    writer.close()
+    result.outputs = writer.frames
+    if progress:
+        sys.stderr.write("\n")
+    return result
