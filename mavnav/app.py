@@ -23,6 +23,18 @@ from mavnav.pipeline import Pipeline, PipelineOptions
 from mavnav.settings import ConfigError
 
 
+def wmm_declination(decimal_year: float | None = None):
+    """A ``(lat, lon, alt) → declination rad`` function from the WMM (pygeomag), for the pipeline.
+
+    Without ``decimal_year`` the current date is used (read once, from the wall clock)."""
+    from mavnav.magnetic import EarthField
+
+    if decimal_year is None:
+        decimal_year = 1970.0 + wall_time_us() / 1e6 / (365.25 * 86400)
+    earth = EarthField()
+    return lambda lat, lon, alt: earth.at(lat, lon, alt, decimal_year).declination_rad
+
+
 def build_ekf(config: Config) -> Ekf:
     params = load_preset(preset_path(config), config.imu.sample_rate_hz)
     e = config.estimator

@@ -11,14 +11,15 @@ stamp is used only for the GPS arrival time.
 
 from __future__ import annotations
 
+import statistics
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from drivers import adis16407 as chip
 from drivers.clock import SteppedClock
 from drivers.samples import GpsFix, ImuSample, RangeSample
-from mavnav.app import build_bridge
+from mavnav.app import build_bridge, wmm_declination
 from mavnav.config import Config
 from mavnav.tlog import TlogWriter, read_tlog
 
@@ -57,6 +58,14 @@ def range_from_message(msg) -> RangeSample:
     return RangeSample(msg.time_boot_ms * 1000, msg.current_distance / 100, valid, msg.current_distance)
 
 
+def imu_rate_hz(path: Path) -> float | None:
+    """The HIGHRES_IMU rate of a log, from the median interval; None if there are too few."""
+    times = [m.time_usec for _, m in read_tlog(path) if m.get_type() == "HIGHRES_IMU"][:5000]
+    if len(times) < 10:
+        return None
+    return 1e6 / float(statistics.median(b - a for a, b in zip(times, times[1:], strict=False)))
+
+
 def recorded_declination(path: Path) -> float | None:
     """The declination a recorded run used (its NAMED_VALUE_FLOAT MAG_DECL, rad), if any."""
     for _, msg in read_tlog(path):
@@ -80,8 +89,13 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET.
     """
     clock = SteppedClock(0)
-    bridge = build_bridge(config, clock, [], declination_fn=None, persist=False)
+    rate = imu_rate_hz(src)
+    if rate is not None and abs(rate - config.imu.sample_rate_hz) > 0.05 * config.imu.sample_rate_hz:
+        # another IMU (an imported log): Q's per-sample σ = N·√f_s at the log's own rate
+        config = replace(config, imu=replace(config.imu, sample_rate_hz=min(819.2, round(rate, 1))))
     declination = recorded_declination(src)
+    bridge = build_bridge(config, clock, [], declination_fn=None if declination is not None else wmm_declination(),
+                          persist=False)
     if declination is not None:      # the live run's (e.g. from the WMM at its first fix)
         bridge.pipeline.options.declination_rad = declination
     if changes:

@@ -71,12 +71,6 @@ class ErrorLog:
         return {k: (float(np.sqrt(np.mean(x ** 2))), float(np.max(x))) for k, x in rows.items()}
 
 
-def format_table(table: dict[str, tuple[float, float]]) -> str:
-    lines = ["| quantity | RMS | max |", "|---|---|---|"]
-    lines += [f"| {k} | {rms:.3f} | {mx:.3f} |" for k, (rms, mx) in table.items()]
-    return "\n".join(lines)
-
-
 class SitlRun:
     def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
         self.config, self.options, self._out = config, options, out

@@ -10,7 +10,7 @@ from drivers.adis16407 import Adis16407, ImuError
 from drivers.clock import MonotonicClock
 from drivers.ls20031 import Ls20031
 from drivers.mb1242 import Mb1242
-from mavnav.app import build_bridge
+from mavnav.app import build_bridge, wmm_declination
 from mavnav.config import load_config
 from mavnav.loop import EventLoop, RealWaiter
 from mavnav.mavlink.codec import SigningError
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config)
         urls = [u for u in (config.mavlink.autopilot, config.mavlink.gcs) if u]
         links = [open_link(u) for u in urls]
-        bridge = build_bridge(config, clock, links)
+        bridge = build_bridge(config, clock, links, wmm_declination())
         imu, gps, sonar = open_drivers(config, clock)
     except (ConfigError, LinkError, SigningError, ImuError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

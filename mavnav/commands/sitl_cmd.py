@@ -34,10 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavnav.compare import format_table
     from mavnav.config import load_config
     from mavnav.mavlink.codec import SigningError
     from mavnav.mavlink.links import LinkError
-    from sitl.runner import SitlOptions, SitlRun, format_table
+    from sitl.runner import SitlOptions, SitlRun
 
     try:
         config = load_config(args.config)

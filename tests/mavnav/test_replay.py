@@ -76,3 +76,29 @@ def test_writer_flushes_every_second_of_stamps(tmp_path):
     assert 20 <= on_disk < 30          # everything older than a second is already on disk
     w.close()
     assert path.stat().st_size == 30 * (PREFIX.size + len(frame))
+
+
+def test_compare_on_identical_inputs_reports_zero_and_against_truth_is_small(recorded, tmp_path):
+    from mavnav.compare import differences, estimate_track, reference_track
+    _, live = recorded
+    same, _ = differences(estimate_track(live), estimate_track(live))
+    assert all(rms == 0.0 and mx == 0.0 for rms, mx in same.values())
+    truth, series = differences(estimate_track(live), reference_track(live))
+    assert truth["down position m"][0] < 0.2 and truth["roll/pitch deg"][0] < 2.0
+    assert len(series["yaw deg"][0]) > 300
+
+
+def test_plot_and_allan_commands_write_their_files(recorded, tmp_path):
+    from mavnav.cli import main
+    _, live = recorded
+    assert main(["plot", str(live), "-o", str(tmp_path / "plots")]) == 0
+    pngs = sorted((tmp_path / "plots").glob("*.png"))
+    assert len(pngs) >= 14 and all(p.stat().st_size > 10_000 for p in pngs)
+    assert main(["compare", str(live), "--plot", str(tmp_path / "diff")]) == 0
+    assert len(list((tmp_path / "diff").glob("*.png"))) == 5
+    assert main(["allan", str(live), "-o", str(tmp_path / "allan"), "--preset-out", str(tmp_path / "p.toml")]) == 0
+    assert (tmp_path / "allan" / "allan_gyro.png").stat().st_size > 10_000
+    from mavnav.config import load_preset
+    measured = load_preset(tmp_path / "p.toml", 819.2)
+    # the simulated gyro x has 7.6e-4 rad/s/√Hz: σ per sample 0.0218 (12 s of data: ±20 %)
+    assert measured.gyro_sigma_rad_s[0] == pytest.approx(0.0218, rel=0.2)

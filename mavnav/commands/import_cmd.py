@@ -1,0 +1,26 @@
+"""``mavnav import LOG -o OUT.tlog``: a PX4 ULog or ArduPilot DataFlash log into our .tlog."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("log", type=Path)
+    parser.add_argument("-o", "--output", type=Path, required=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mavnav.importers import import_log
+
+    try:
+        result = import_log(args.log, args.output)
+    except (OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    for warning in result.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"{args.log} → {args.output}: " + ", ".join(f"{n} {k}" for k, n in sorted(result.counts.items())))
+    return 0

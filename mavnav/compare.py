@@ -1,0 +1,94 @@
+"""Compare our estimate with a reference: the autopilot's own EKF in an imported log, the SITL's
+truth in a record, or another run of ours.
+
+Tracks: our ODOMETRY (velocity rotated from the body frame to NED with its quaternion), or a
+reference's LOCAL_POSITION_NED + ATTITUDE_QUATERNION. The reference is interpolated linearly to
+the estimate's times inside their common span; yaw differences are wrapped. Different local
+origins (an autopilot's EKF origin versus our first fix) are removed with ``align="start"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from estimator.quaternion import euler_from_quat, quat_to_dcm
+from mavnav.tlog import read_tlog
+
+OUR_COMPONENTS = (191, 197)
+
+
+@dataclass
+class Track:
+    t_s: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    rpy: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+
+def estimate_track(path: Path, components=OUR_COMPONENTS) -> Track:
+    rows = []
+    for _, m in read_tlog(path):
+        if m.get_type() == "ODOMETRY" and m.get_srcComponent() in components:
+            q = np.array(m.q)
+            vel = quat_to_dcm(q) @ np.array([m.vx, m.vy, m.vz])
+            rows.append([m.time_usec / 1e6, m.x, m.y, m.z, *vel, *euler_from_quat(q)])
+    return _track(rows, path, "ODOMETRY from our component")
+
+
+def reference_track(path: Path, component: int = 1) -> Track:
+    pos, att = [], []
+    for _, m in read_tlog(path):
+        if m.get_srcComponent() != component:
+            continue
+        if m.get_type() == "LOCAL_POSITION_NED":
+            pos.append([m.time_boot_ms / 1e3, m.x, m.y, m.z, m.vx, m.vy, m.vz])
+        elif m.get_type() == "ATTITUDE_QUATERNION":
+            att.append([m.time_boot_ms / 1e3, *euler_from_quat(np.array([m.q1, m.q2, m.q3, m.q4]))])
+    if not pos or not att:
+        raise ValueError(f"{path}: no LOCAL_POSITION_NED and ATTITUDE_QUATERNION from component {component}")
+    pos, att = np.array(pos), np.array(att)
+    rpy = np.column_stack([np.interp(pos[:, 0], att[:, 0], np.unwrap(att[:, k])) for k in (1, 2, 3)])
+    return Track(pos[:, 0], pos[:, 1:4], pos[:, 4:7], rpy)
+
+
+def _track(rows, path, what) -> Track:
+    if not rows:
+        raise ValueError(f"{path}: no {what}")
+    a = np.array(rows)
+    return Track(a[:, 0], a[:, 1:4], a[:, 4:7], a[:, 7:10])
+
+
+def differences(est: Track, ref: Track, align: str = "none") -> tuple[dict, dict]:
+    """({quantity: (RMS, max)}, {quantity: (t, difference)}) of ``est − ref`` on est's times."""
+    keep = (est.t_s >= ref.t_s[0]) & (est.t_s <= ref.t_s[-1])
+    if keep.sum() < 2:
+        raise ValueError("the estimate and the reference do not overlap in time")
+    t = est.t_s[keep]
+
+    def at(values):
+        return np.column_stack([np.interp(t, ref.t_s, values[:, k]) for k in range(values.shape[1])])
+
+    dp = est.pos[keep] - at(ref.pos)
+    if align == "start":
+        dp = dp - dp[0]
+    dv = est.vel[keep] - at(ref.vel)
+    da = est.rpy[keep] - at(np.unwrap(ref.rpy, axis=0))
+    da = (da + np.pi) % (2 * np.pi) - np.pi
+    series = {"horizontal position m": np.hypot(dp[:, 0], dp[:, 1]), "down position m": np.abs(dp[:, 2]),
+              "velocity m/s": np.linalg.norm(dv, axis=1),
+              "roll/pitch deg": np.degrees(np.max(np.abs(da[:, :2]), axis=1)), "yaw deg": np.degrees(np.abs(da[:, 2]))}
+    table = {k: (float(np.sqrt(np.mean(v ** 2))), float(np.max(v))) for k, v in series.items()}
+    return table, {k: (t - t[0], v) for k, v in series.items()}
+
+
+def format_table(table: dict[str, tuple[float, float]]) -> str:
+    """``{quantity: (RMS, max)}`` as a Markdown table."""
+    lines = ["| quantity | RMS | max |", "|---|---|---|"]
+    lines += [f"| {k} | {rms:.3f} | {mx:.3f} |" for k, (rms, mx) in table.items()]
+    return "\n".join(lines)
