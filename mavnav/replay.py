@@ -21,7 +21,7 @@ from drivers.clock import SteppedClock
 from drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.app import build_bridge, wmm_declination
 from mavnav.config import Config
-from mavnav.tlog import TlogWriter, read_tlog
+from mavnav.tlog import TlogWriter, read_sensors
 
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
 
@@ -60,7 +60,11 @@ def range_from_message(msg) -> RangeSample:
 
 def imu_rate_hz(path: Path) -> float | None:
     """The HIGHRES_IMU rate of a log, from the median interval; None if there are too few."""
-    times = [m.time_usec for _, m in read_tlog(path) if m.get_type() == "HIGHRES_IMU"][:5000]
+    times = []
+    for _, m in read_sensors(path, kinds=("HIGHRES_IMU",), others=()):
+        times.append(m.time_usec)
+        if len(times) >= 5000:
+            break
     if len(times) < 10:
         return None
     return 1e6 / float(statistics.median(b - a for a, b in zip(times, times[1:], strict=False)))
@@ -68,7 +72,7 @@ def imu_rate_hz(path: Path) -> float | None:
 
 def recorded_declination(path: Path) -> float | None:
     """The declination a recorded run used (its NAMED_VALUE_FLOAT MAG_DECL, rad), if any."""
-    for _, msg in read_tlog(path):
+    for _, msg in read_sensors(path, kinds=()):
         if msg.get_type() == "NAMED_VALUE_FLOAT" and msg.name == "MAG_DECL":
             return msg.value
     return None
@@ -105,7 +109,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     bridge.sinks.append(lambda frame: writer.write(clock.now_us(), frame))
     result = ReplayResult()
     tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
-    for n, (stamp, msg) in enumerate(read_tlog(src)):
+    for n, (stamp, msg) in enumerate(read_sensors(src, others=())):
         kind = msg.get_type()
         if kind not in SENSORS:
             continue

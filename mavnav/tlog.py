@@ -69,3 +69,82 @@ def read_tlog(path: str | Path) -> Iterator[tuple[int, object]]:
             if msg.get_type() != "BAD_DATA":
                 yield t_us, msg
         i += length
+
+
+class FastMessage:
+    """A decoded sensor message with pymavlink's field names (see :func:`read_sensors`)."""
+
+    __slots__ = ("_type", "_component", "__dict__")
+
+    def __init__(self, kind: str, component: int, fields: dict) -> None:
+        self._type = kind
+        self._component = component
+        self.__dict__.update(fields)
+
+    def get_type(self) -> str:
+        return self._type
+
+    def get_srcComponent(self) -> int:  # noqa: N802 - pymavlink's name
+        return self._component
+
+
+def _fast_decoders(kinds) -> dict:
+    decoders = {}
+    for cls in (mavlink2.MAVLink_highres_imu_message, mavlink2.MAVLink_gps_raw_int_message,
+                mavlink2.MAVLink_distance_sensor_message):
+        name = cls.msgname
+        if name not in kinds:
+            continue
+        layout = []
+        for field_name, length in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True):
+            layout.append((field_name, length))
+        decoders[cls.id] = (name, cls.unpacker, layout)
+    return decoders
+
+
+def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR"),
+                 others=("NAMED_VALUE_FLOAT",)) -> Iterator[tuple[int, object]]:
+    """Fast reader for replay: the fixed-layout sensor messages are unpacked with ``struct``
+    directly (pymavlink's per-byte parser is slower than the filter itself); ``others`` go through
+    pymavlink; everything else is skipped. CRCs are not checked on this path (the file is our own
+    record or import; :func:`read_tlog` checks them). Stops at a frame cut by a crash."""
+    data = Path(path).read_bytes()
+    decoders = _fast_decoders(kinds)
+    other_ids = {getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in others}
+    mav = mavlink2.MAVLink(None)
+    mav.robust_parsing = True
+    i, n = 0, len(data)
+    while i + PREFIX.size < n:
+        (t_us,) = PREFIX.unpack_from(data, i)
+        i += PREFIX.size
+        if data[i] == 0xFD and i + 10 <= n:
+            plen = data[i + 1]
+            length = 12 + plen + 13 * (data[i + 2] & 0x01)
+            msg_id = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+            header = 10
+        elif data[i] == 0xFE and i + 6 <= n:
+            plen = data[i + 1]
+            length, msg_id, header = 8 + plen, data[i + 5], 6
+        else:
+            return
+        if i + length > n:
+            return
+        decoder = decoders.get(msg_id)
+        if decoder is not None:
+            name, unpacker, layout = decoder
+            payload = data[i + header:i + header + plen].ljust(unpacker.size, b"\0")[:unpacker.size]
+            values = unpacker.unpack(payload)
+            fields, k = {}, 0
+            for field_name, count in layout:
+                if count:
+                    fields[field_name] = list(values[k:k + count])
+                    k += count
+                else:
+                    fields[field_name] = values[k]
+                    k += 1
+            yield t_us, FastMessage(name, data[i + 6 if header == 10 else i + 4], fields)
+        elif msg_id in other_ids:
+            for msg in mav.parse_buffer(data[i:i + length]) or []:
+                if msg.get_type() != "BAD_DATA":
+                    yield t_us, msg
+        i += length

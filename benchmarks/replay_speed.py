@@ -1,0 +1,68 @@
+"""Replay speed: simulated seconds replayed per wall second for an 819.2 Hz record.
+
+Records a SITL run (``--scenario``, ``--seconds``) with ``mavnav sitl --record``, then times
+``mavnav.replay.replay`` over it (the estimator, the bridge's outputs and the .tlog writer
+included) and checks the replay is bit-identical to the live run. Goal: ≥ 50× real time.
+
+    python benchmarks/replay_speed.py [--scenario box] [--seconds 60] [--out benchmarks/replay_speed.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from report import emit, header  # noqa: E402
+
+from mavnav.config import load_config  # noqa: E402
+from mavnav.replay import replay  # noqa: E402
+from mavnav.tlog import read_tlog  # noqa: E402
+from sitl.runner import SitlOptions, SitlRun  # noqa: E402
+from tests.mavnav.mavlink.harness import config_copy  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="box")
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    tmp = Path(tempfile.mkdtemp())
+    config = load_config(config_copy(tmp))
+    live = tmp / "live.tlog"
+    sim = SitlRun(config, SitlOptions(args.scenario, args.seconds, 0.0, 1, gcs="", status=False, record=str(live)))
+    sim.run()
+    sim.close()
+    runs = []
+    for k in range(3):
+        t0 = time.perf_counter()
+        result = replay(config, live, tmp / f"out{k}.tlog")
+        runs.append(time.perf_counter() - t0)
+    wall = min(runs)
+
+    def odometry(path):
+        return [bytes(m.get_msgbuf()[10:]) for _, m in read_tlog(path)
+                if m.get_type() == "ODOMETRY" and m.get_srcComponent() == 191]
+
+    identical = odometry(live) == odometry(tmp / "out0.tlog")
+    speed = args.seconds / wall
+    lines = header("Replay speed", f"python benchmarks/replay_speed.py --scenario {args.scenario} "
+                   f"--seconds {args.seconds:g}") + [
+        "| record | IMU samples | size MB | replay s (best of 3) | × real time | goal | bit-identical |",
+        "|---|---|---|---|---|---|---|",
+        f"| {args.scenario} {args.seconds:g} s at 819.2 Hz | {result.imu} | {live.stat().st_size / 1e6:.1f} | "
+        f"{wall:.2f} | {speed:.1f} | ≥ 50 ({'met' if speed >= 50 else 'missed'}) | {identical} |",
+        "",
+        "Per IMU sample the replay decodes one HIGHRES_IMU (struct, not pymavlink's parser), runs the predict and "
+        "the pipeline, and at 30 + 50 Hz builds and writes ODOMETRY and ATTITUDE_QUATERNION.",
+    ]
+    return emit(lines, args.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
