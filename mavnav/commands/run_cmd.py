@@ -24,6 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--config", default=str(default_config_dir() / "hardware.toml"))
     parser.add_argument("--status-every", type=float, default=0.0, metavar="S", help="print a status line every S s")
+    parser.add_argument("--record", metavar="FILE.tlog", help="record sensors and outputs (see mavnav replay)")
 
 
 def open_drivers(config, clock):
@@ -53,10 +54,17 @@ def run(args: argparse.Namespace) -> int:
     loop = EventLoop(clock, RealWaiter(clock))
     Navigator(bridge, loop, imu, gps, sonar, config.imu.sample_rate_hz, config.mavlink.status_rate_hz,
               args.status_every)
+    recorder = None
+    if args.record:
+        from mavnav.recorder import Recorder
+
+        recorder = Recorder(bridge, args.record, clock)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: loop.stop())
     print(f"mavnav: running, links {', '.join(urls)}", flush=True)
     loop.run()
+    if recorder is not None:
+        recorder.close()
     gps.close()
     for link in links:
         link.close()
