@@ -125,6 +125,7 @@ class ImuStats:
     repeated: int = 0
     lost: int = 0
     alarms: int = 0
+    bus_faults: int = 0          # reads of all 0xFFFF (MISO floating: chip gone) or all 0x0000
     interval_mean_us: float = 0.0
     interval_m2: float = 0.0
     interval_max_us: int = 0
@@ -192,6 +193,9 @@ class Adis16407:
         transfer = self._bus.transfer16
         transfer(frames[0])
         words = [transfer(f) for f in frames[1:]]
+        if words[0] in (0xFFFF, 0x0000) and all(w == words[0] for w in words):
+            self.stats.bus_faults += 1          # no chip on the bus: never a sample
+            return None
         if not words[0] & ND_BIT:
             self.stats.repeated += 1
             return None

@@ -10,7 +10,7 @@ A non-blocking state machine run by :meth:`Ls20031.poll` from the event loop:
 3. ``running``: read what has arrived, parse, yield fixes. The GPS is passive: nothing is polled.
 
 If the port vanishes (OSError, which includes pyserial's SerialException) the driver closes it,
-backs off (0.5 s doubling to 5 s), reopens and resends the whole configuration.
+backs off (0.25 s doubling to 1 s), reopens and resends the whole configuration.
 
 Bad lines (no/incorrect checksum, junk, truncation, unparsable fields) are dropped and counted.
 No-fix sentences (GGA quality 0, RMC status V) never produce a fix.
@@ -34,7 +34,7 @@ from drivers.samples import GpsFix
 
 KNOT_M_S = 1852.0 / 3600.0
 BAUD_SWITCH_WAIT_US = 100_000          # let PMTK251 leave the UART before closing the port
-BACKOFF_START_US, BACKOFF_MAX_US = 500_000, 5_000_000
+BACKOFF_START_US, BACKOFF_MAX_US = 250_000, 1_000_000   # a reopen costs little: recover within ~1.5 s
 ACK_FLAGS = {0: "invalid command", 1: "unsupported command", 2: "action failed", 3: "success"}
 
 

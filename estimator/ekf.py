@@ -96,6 +96,9 @@ class Ekf:
         x = np.zeros(self.layout.size)
         x[POS], x[VEL] = pos_ned, vel_ned
         q = np.asarray(quat, dtype=float)
+        values = np.concatenate([x[:6], q, np.ravel(gyro_bias), np.ravel(accel_bias)])
+        if not np.isfinite(values).all() or not np.linalg.norm(q) > 0.5:
+            raise ValueError(f"refusing to initialise the filter with a non-finite or degenerate state {values}")
         x[QUAT] = q / np.linalg.norm(q)
         if self.layout.has_bias:
             x[10:13], x[13:16] = gyro_bias, accel_bias

@@ -56,6 +56,8 @@ class PipelineStats:
     sonar_invalid: int = 0
     predict_rejected: int = 0
     imu_gaps: int = 0
+    timing_anomalies: int = 0
+    rejected_inputs: int = 0
     statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
 
 
@@ -69,6 +71,7 @@ class Pipeline:
         self.origin: GeoOrigin | None = options.origin
         self.stats = PipelineStats()
         self._align: list[ImuSample] = []
+        self._align_ranges: list[RangeSample] = []
         self._last_imu: ImuSample | None = None
         self._gps: list[GpsFix] = []
         self._sonar: list[RangeSample] = []
@@ -91,14 +94,20 @@ class Pipeline:
     # -- inputs ----------------------------------------------------------------------------------
     def on_gps(self, fix: GpsFix) -> None:
         self.stats.gps += 1
+        if not math.isfinite(fix.lat_deg + fix.lon_deg + fix.alt_msl_m + fix.geoid_sep_m):
+            self.stats.rejected_inputs += 1      # a broken fix must not become the origin
+            return
         if self._first_fix is None:
             self._first_fix = fix
         self._gps.append(fix)
 
     def on_range(self, sample: RangeSample) -> None:
         self._last_range = sample
-        if sample.valid:
+        if sample.valid and math.isfinite(sample.range_m):
             self.stats.sonar_valid += 1
+            if not self.ekf.initialized:
+                self._align_ranges.append(sample)
+                del self._align_ranges[:-64]
             # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
             self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
             self._sonar.append(sample)
@@ -111,16 +120,26 @@ class Pipeline:
         if not self.ekf.initialized:
             self._try_start(sample)
             return
-        dt = (sample.t_us - previous.t_us) / 1e6 if previous is not None else self.options.imu_period_s
+        period = self.options.imu_period_s
+        dt = (sample.t_us - previous.t_us) / 1e6 if previous is not None else period
         if dt > self.ekf.options.max_dt_s:
             self.stats.imu_gaps += 1
             dt = self.ekf.options.max_dt_s
+        elif dt < 0.2 * period:
+            # a stamp that jittered back or bunched up (Linux is not real time): integrate the
+            # nominal period rather than a negative or tiny one, and count it
+            self.stats.timing_anomalies += 1
+            dt = period
         if not self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok:
             self.stats.predict_rejected += 1
         self._fuse_pending(sample)
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
+        if not math.isfinite(sum(sample.gyro_rad_s) + sum(sample.accel_m_s2) + sum(sample.mag_gauss)
+                             + sample.pressure_pa):
+            self.stats.rejected_inputs += 1      # NaN/inf must not enter the alignment average
+            return
         self._align.append(sample)
         need = max(1, round(self.options.align_s / self.options.imu_period_s))
         if len(self._align) > 4 * need:
@@ -128,17 +147,20 @@ class Pipeline:
         if len(self._align) < need or (self.origin is None and not self._gps):
             self._sonar.clear()
             return
+        recent_start_us = self._align[-need].t_us
         recent = self._align[-need:]
         accel = np.mean([s.accel_m_s2 for s in recent], axis=0)
         mag = np.mean([s.mag_gauss for s in recent], axis=0)
         pressure = float(np.mean([s.pressure_pa for s in recent]))
-        height = self._last_range.range_m if self._last_range is not None and self._last_range.valid else 0.0
+        # the median of the sonar readings during alignment: one spike must not set the ground
+        recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
+        height = float(np.median(recent)) if recent else 0.0
         if self.origin is None:
             fix = self._gps[-1]
             self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.height_m - height)
         pos = geodetic_to_ned(self.origin, self._gps[-1].lat_deg, self._gps[-1].lon_deg,
                               self._gps[-1].height_m) if self._gps else np.array([0.0, 0.0, -height])
-        if self._last_range is not None and self._last_range.valid:
+        if height > 0:
             pos[2] = -height
         if self.options.declination_fn is not None:
             self.options.declination_rad = self.options.declination_fn(self.origin.lat_deg, self.origin.lon_deg,
@@ -154,6 +176,7 @@ class Pipeline:
         self._gps.clear()
         self._sonar.clear()
         self._align.clear()
+        self._align_ranges.clear()
 
     # -- fusion in priority order ----------------------------------------------------------------
     def _fuse_pending(self, sample: ImuSample) -> None:

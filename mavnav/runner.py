@@ -32,6 +32,7 @@ class Navigator:
         t0 = loop.clock.now_us() if start_us is None else start_us
         loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
         self._tick_every = max(1, round(imu_rate_hz / status_rate_hz))
+        self._bus_faults = 0
         self._count = 0
         polled = []
         for link in bridge.links:
@@ -59,6 +60,10 @@ class Navigator:
     def read_imu(self) -> None:
         sample = self.imu.read()
         if sample is None:
+            faults = getattr(getattr(self.imu, "stats", None), "bus_faults", 0)
+            if faults != self._bus_faults:
+                self._bus_faults = faults
+                self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no response on SPI (all 0xFFFF/0x0000)")
             return
         if sample.alarm:
             self.bridge.notify(mavlink2.MAV_SEVERITY_WARNING, f"IMU alarm DIAG_STAT={sample.diag_stat:#06x}")

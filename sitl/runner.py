@@ -93,7 +93,8 @@ class SitlRun:
         c = config
         self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps)
         self.imu.start()                         # PROD_ID, reset (the stepped clock advances 300 ms), config
-        self.gps = Ls20031(FakeSerialLink(self.world.gps), self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,
+        self.gps_link = FakeSerialLink(self.world.gps)
+        self.gps = Ls20031(self.gps_link, self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,
                            c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
         self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
                             c.sonar.min_range_m, c.sonar.max_range_m)

@@ -48,7 +48,9 @@ def normalized_quaternion(q: np.ndarray) -> list[float]:
 
 
 def metres_to_cm(metres: float, lo: int = 0, hi: int = 65535) -> int:
-    """Distance in whole cm for uint16 fields, clamped."""
+    """Distance in whole cm for uint16 fields, clamped (non-finite: the top of the range)."""
+    if not math.isfinite(metres):
+        return hi
     return max(lo, min(hi, round(metres * 100.0)))
 
 

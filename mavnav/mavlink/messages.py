@@ -10,6 +10,8 @@ normalised, variances (m², rad²) on the diagonal of the 21-element upper trian
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -48,6 +50,7 @@ def attitude_quaternion(ekf: Ekf, time_boot_ms: int):
 def distance_sensor(time_boot_ms: int, range_m: float, valid: bool, min_m: float, max_m: float, sigma_m: float,
                     sensor_id: int = 0):
     """Downward sonar (PITCH_270 = 25, ULTRASOUND); signal_quality 0 unknown, 1 invalid, 100 best."""
+    valid = valid and math.isfinite(range_m)
     current = convert.metres_to_cm(range_m) if valid else convert.metres_to_cm(max_m) + 1
     return mavlink2.MAVLink_distance_sensor_message(
         time_boot_ms, convert.metres_to_cm(min_m), convert.metres_to_cm(max_m), current,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import math
+import random
 
 from drivers.buses import BusProtocolError
 from drivers.clock import Clock
@@ -20,7 +21,7 @@ RANGING_US = 70_000     # the sensor is busy ~70 ms; the driver waits ≥ 80 ms
 
 
 class FakeMb1242:
-    def __init__(self, clock: Clock, address: int = 0x70, nack_errno: int = errno.EREMOTEIO) -> None:
+    def __init__(self, clock: Clock, address: int = 0x70, nack_errno: int = errno.EREMOTEIO, seed: int = 0) -> None:
         self._clock = clock
         self.address = address
         self._nack_errno = nack_errno
@@ -29,6 +30,8 @@ class FakeMb1242:
         self._result_cm: int | None = None
         self.fail_next = 0          # inject bus errors on the next N transactions
         self.force_raw_cm: int | None = None   # report this raw value (fault tests: 0, 900...)
+        self.fail_probability = 0.0            # fault injection: this share of transactions NACK
+        self._rng = random.Random(seed)
         self.transactions = 0
 
     def set_range(self, range_m: float) -> None:
@@ -42,8 +45,8 @@ class FakeMb1242:
         self.transactions += 1
         if address != self.address:
             raise OSError(errno.ENXIO, f"no device at {address:#04x}")
-        if self.fail_next > 0:
-            self.fail_next -= 1
+        if self.fail_next > 0 or (self.fail_probability and self._rng.random() < self.fail_probability):
+            self.fail_next = max(0, self.fail_next - 1)
             raise self._nack("injected bus error")
         if self._busy_until_us is not None and self._clock.now_us() < self._busy_until_us:
             raise self._nack("MB1242 busy ranging")

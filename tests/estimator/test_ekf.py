@@ -208,3 +208,12 @@ def test_covariance_stays_symmetric_positive_definite_for_a_million_steps(model)
         assert_spd(ekf.P)
     assert ekf.reset_counter == 0
     assert abs(np.linalg.norm(ekf.quaternion) - 1.0) < 1e-9
+
+
+def test_initialise_refuses_a_non_finite_state():
+    ekf = Ekf(EkfOptions(model="bias"))
+    for bad in (([math.nan, 0, 0], [0, 0, 0], [1, 0, 0, 0]), ([0, 0, 0], [0, 0, 0], [math.nan, 0, 0, 0]),
+                ([0, 0, 0], [0, 0, 0], [0, 0, 0, 0])):
+        with pytest.raises(ValueError, match="refusing"):
+            ekf.initialize(*bad)
+    assert not ekf.initialized
