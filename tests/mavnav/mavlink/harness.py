@@ -115,7 +115,7 @@ def is_signed(msg) -> bool:
 
 def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1, sonar_m: float = 0.70):
     """Rest for ``seconds`` of simulated time: IMU 819.2 Hz, GPS 10 Hz, sonar 10 Hz, ticks 100 Hz."""
-    start = clock.now_us()
+    start = clock.now_us() + round(IMU_PERIOD_US)     # the next sample: never one stamp twice
     k = 0
     next_gps = next_sonar = next_tick = next_pump = start
     while True:

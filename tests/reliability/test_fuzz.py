@@ -1,0 +1,100 @@
+"""Fuzz: NMEA into the GPS driver, bytes into the links, PARAM_SET storms, signing."""
+
+import math
+import random
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
+
+from estimator.params import param_schema
+from mavnav.mavlink.codec import write_signing_key
+from tests.mavnav.mavlink.harness import drive, gcs_bridge
+from tests.reliability.fuzz import fuzz_gps, mavlink_junk
+
+REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
+
+
+def test_100k_mutated_nmea_lines():
+    r = fuzz_gps(100_000)
+    assert r["lines"] == 100_000 and r["escaped"] == 0
+    assert r["fixes_from_bad_lines"] == 0
+    assert r["bad_lines_counted"] > 50_000
+
+
+def test_1_mb_of_junk_on_a_link_keeps_the_imu_rate(tmp_path):
+    with gcs_bridge(tmp_path) as (gcs, link, clock, bridge):
+        good = [gcs.mav.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs.mav),
+                gcs.mav.param_request_read_encode(1, 191, b"EKF_SONAR_SIG", -1).pack(gcs.mav),
+                gcs.mav.param_set_encode(1, 191, b"EKF_SONAR_SIG", 0.02, REAL32).pack(gcs.mav)]
+        junk = mavlink_junk(random.Random(3), 1 << 20, good)
+        drive(bridge, clock, 1.5, peers=[gcs])
+        before = bridge.stats.sent.get("ODOMETRY", 0)
+        imu_before = bridge.pipeline.stats.imu
+        for k in range(0, len(junk), 4096):             # 1 MB over 4 s of simulated flight
+            bridge.on_link_data(link, junk[k:k + 4096])
+            drive(bridge, clock, 4.0 / 256)
+        assert bridge.pipeline.stats.imu - imu_before >= round(4.0 * 819.2) - 2
+        assert bridge.stats.sent["ODOMETRY"] - before >= 118                 # 30 Hz held
+        assert bridge.stats.bad_frames > 1000
+        assert 0.001 <= bridge.ekf.params.sonar_sigma_m <= 10 and math.isfinite(bridge.ekf.params.sonar_sigma_m)
+
+
+def test_param_set_storm_never_lets_an_invalid_value_through(tmp_path):
+    rng = random.Random(4)
+    specs = list(param_schema())
+    with gcs_bridge(tmp_path) as (gcs, link, clock, bridge):
+        drive(bridge, clock, 1.2, peers=[gcs])
+        sent = {"valid": 0, "invalid": 0, "other": 0}
+        for k in range(600):
+            spec = rng.choice(specs)
+            kind = rng.random()
+            target = (1, 191)
+            name = spec.name.encode()
+            if kind < 0.4:
+                value = rng.uniform(spec.min, spec.max)
+                sent["valid"] += 1
+            elif kind < 0.8:
+                value = rng.choice([math.nan, math.inf, -math.inf, spec.min - 1 - abs(spec.min), spec.max * 10 + 1])
+                sent["invalid"] += 1
+            elif kind < 0.9:
+                value, target = rng.uniform(spec.min, spec.max), rng.choice([(1, 1), (2, 191), (1, 197)])
+                sent["other"] += 1
+            else:
+                value, name = 1.0, b"EKF_NOPE_%d" % k
+                sent["invalid"] += 1
+            gcs.mav.param_set_send(*target, name, value, REAL32)
+            if k % 20 == 0:
+                drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)
+                for s in specs:   # the filter never holds an invalid value, at any moment
+                    from estimator.params import get_value
+                    v = get_value(bridge.ekf.params, s)
+                    assert math.isfinite(v) and s.min <= v <= s.max
+        drive(bridge, clock, 0.5, peers=[gcs], pump_every_s=0.01)
+        assert bridge.params.accepted + bridge.params.refused <= sent["valid"] + sent["invalid"]
+        assert bridge.params.refused >= sent["invalid"] * 0.95       # UDP on loopback: essentially none lost
+        assert bridge.params.accepted <= sent["valid"]
+
+
+def test_signing_refuses_every_unsigned_or_badly_signed_param_set(tmp_path):
+    (tmp_path / "config").mkdir()
+    key = write_signing_key(tmp_path / "config" / "key", "storm")
+    replace = {'params_file = "sitl-params.toml"': 'params_file = "sitl-params.toml"\nsigning_key_file = "key"'}
+    with gcs_bridge(tmp_path, replace) as (gcs, link, clock, bridge):
+        drive(bridge, clock, 1.2, peers=[gcs])
+        for k in range(200):
+            if k % 2:
+                gcs.conn.setup_signing(bytes(np.random.default_rng(k).integers(0, 256, 32).tolist()),
+                                       sign_outgoing=True)
+            else:
+                gcs.mav.signing.sign_outgoing = False
+                gcs.mav.signing.secret_key = None
+            gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+            if k % 20 == 0:
+                drive(bridge, clock, 0.02, peers=[gcs], pump_every_s=0.01)
+        drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+        assert bridge.ekf.params.sonar_sigma_m == 0.01 and bridge.params.accepted == 0
+        assert bridge.codec.rejected_signatures() >= 195
+        gcs.conn.setup_signing(key, sign_outgoing=True)
+        gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+        drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+        assert bridge.params.accepted == 1
