@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 
 class FakeAutopilot:
-    def __init__(self, clock, system_id: int = 1, component_id: int = 1) -> None:
+    def __init__(self, clock, system_id: int = 1, component_id: int = 1, keep: bool = True) -> None:
         self.clock = clock
         master, slave = pty.openpty()
         tty.setraw(slave)
@@ -26,7 +26,9 @@ class FakeAutopilot:
         self.device = os.ttyname(slave)
         self.mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
-        self.received: list[tuple[int, object]] = []     # (arrival µs, message)
+        self.received: list[tuple[int, object]] = []     # (arrival µs, message), when ``keep``
+        self.keep = keep
+        self.counts: dict[str, int] = {}
         self.bad_frames = 0
         self._next_heartbeat = 0
         self._next_timesync = 0
@@ -66,8 +68,11 @@ class FakeAutopilot:
                 if msg.get_type() == "BAD_DATA":
                     self.bad_frames += 1
                     continue
-                self.received.append((now, msg))
-                if msg.get_type() == "TIMESYNC" and msg.tc1 != 0:
+                kind = msg.get_type()
+                self.counts[kind] = self.counts.get(kind, 0) + 1
+                if self.keep:
+                    self.received.append((now, msg))
+                if kind == "TIMESYNC" and msg.tc1 != 0 and self.keep:
                     self.timesync_replies.append((msg.ts1, msg.tc1))
 
     def send_param_set(self, name: str, value: float, target_component: int = 191) -> None:

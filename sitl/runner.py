@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+from array import array
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -47,22 +48,43 @@ class SitlOptions:
     autopilot: str = ""           # empty: the fake autopilot on a pty
     status: bool = True
     record: str = ""              # .tlog: sensors, outputs and the truth (as component 1's reference)
+    keep_messages: bool = True    # the fake autopilot keeps every message (off for long soaks)
 
 
-@dataclass
 class ErrorLog:
-    t_s: list = field(default_factory=list)
-    pos_ned: list = field(default_factory=list)    # estimate − truth, truth NED, m
-    vel_ned: list = field(default_factory=list)
-    att_rpy: list = field(default_factory=list)    # rad
+    """Errors versus truth at 10 Hz, kept as flat arrays of doubles (1 h ≈ 3 MB)."""
+
+    def __init__(self) -> None:
+        self._t = array("d")
+        self._rows = array("d")      # 9 per sample: position, velocity, roll/pitch/yaw errors
+
+    def append(self, t_s: float, pos, vel, att) -> None:
+        self._t.append(t_s)
+        self._rows.extend((*pos, *vel, *att))
+
+    @property
+    def t_s(self) -> list[float]:
+        return list(self._t)
+
+    def _matrix(self) -> np.ndarray:
+        return np.frombuffer(self._rows, dtype=float).reshape(-1, 9)
+
+    @property
+    def pos_ned(self) -> np.ndarray:
+        return self._matrix()[:, 0:3]
+
+    @property
+    def att_rpy(self) -> np.ndarray:
+        return self._matrix()[:, 6:9]
 
     def table(self, skip_s: float = 0.0) -> dict[str, tuple[float, float]]:
         """{quantity: (RMS, max)} after ``skip_s`` seconds."""
-        t = np.array(self.t_s)
+        t = np.frombuffer(self._t, dtype=float)
         keep = t >= skip_s
         if not keep.any():
             return {}
-        p, v, a = (np.array(x)[keep] for x in (self.pos_ned, self.vel_ned, self.att_rpy))
+        m = self._matrix()[keep]
+        p, v, a = m[:, 0:3], m[:, 3:6], m[:, 6:9]
         horiz = np.hypot(p[:, 0], p[:, 1])
         rows = {"horizontal position m": horiz, "down position m": np.abs(p[:, 2]),
                 "velocity m/s": np.linalg.norm(v, axis=1),
@@ -82,7 +104,7 @@ class SitlRun:
         field_at = earth.at(s.start_lat_deg, s.start_lon_deg, s.start_alt_m, MAGNETIC_EPOCH_YEAR)
         self.world = World(self.clock, self.trajectory, self.truth_origin, field_at.field_ned_gauss, options.seed,
                            GPS_OUTAGES.get(options.scenario))
-        self.autopilot = None if options.autopilot else FakeAutopilot(self.clock)
+        self.autopilot = None if options.autopilot else FakeAutopilot(self.clock, keep=options.keep_messages)
         urls = [options.autopilot or self.autopilot.url] + ([options.gcs] if options.gcs else [])
         self.links = [open_link(u) for u in urls]
 
@@ -133,14 +155,11 @@ class SitlRun:
         pos = ekf.position_ned
         est = euler_from_quat(ekf.quaternion)
         tru = euler_from_quat(truth.quat)
-        log = self.errors
-        log.t_s.append(truth.t_s)
-        log.pos_ned.append(pos - truth.pos_ned)
-        log.vel_ned.append(ekf.velocity_ned - truth.vel_ned)
-        log.att_rpy.append([wrap_pi(float(e - t)) for e, t in zip(est, tru, strict=True)])
+        self.errors.append(truth.t_s, pos - truth.pos_ned, ekf.velocity_ned - truth.vel_ned,
+                           [wrap_pi(float(e - t)) for e, t in zip(est, tru, strict=True)])
 
     def _status(self) -> None:
-        if not self.errors.t_s:
+        if not len(self.errors._t):
             line = f"t={self.world.t_s():6.1f}s aligning / waiting for GPS"
         else:
             p = self.errors.pos_ned[-1]

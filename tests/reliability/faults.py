@@ -37,3 +37,115 @@ def run_with_faults(tmp_path, scenario: str, seconds: float, actions=(), seed: i
     heartbeats = [(t, m.system_status) for t, m in ap.received
                   if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191]
     return FaultRun(sim, table, texts, heartbeats, ap.of("ODOMETRY"))
+
+
+# -- the fault catalogue (tests/reliability/test_faults.py and benchmarks/reliability.py) --------------
+def unplug_gps(sim) -> None:
+    sim.gps_link.unplugged = True
+    sim.world.gps.power_cycle()          # the receiver lost power too: 9600 bd again
+
+
+def replug_gps(sim) -> None:
+    sim.gps_link.unplugged = False
+    sim.replugged_us = sim.clock.now_us()
+
+
+def keep_fixes(sim) -> None:
+    sim.gps_fixes = []
+    on_gps = sim.bridge.on_gps
+    sim.bridge.on_gps = lambda fix: (sim.gps_fixes.append(fix), on_gps(fix))
+
+
+def gps_recovery_s(sim) -> float:
+    return (min(f.rx_t_us for f in sim.gps_fixes if f.rx_t_us > sim.replugged_us) - sim.replugged_us) / 1e6
+
+
+def pull_imu(sim) -> None:
+    sim.world.imu.disconnected = True
+
+
+def reconnect_imu(sim) -> None:
+    sim.world.imu.disconnected = False
+
+
+def flaky_i2c(sim) -> None:
+    sim.world.sonar.fail_probability = 0.10
+
+
+def gps_jump(sim) -> None:
+    sim.original_error = original = sim.world.gps_model.error
+
+    def shifted():
+        err, vel = original()
+        err = err.copy()
+        err[0] += 50.0
+        return err, vel
+    sim.world.gps_model.error = shifted
+
+
+def gps_jump_end(sim) -> None:
+    sim.world.gps_model.error = sim.original_error
+
+
+def imu_skips(sim) -> None:
+    """Every 50th sample is latched twice (one lost) and every 70th not at all (a repeat read)."""
+    latch = sim.world.latch_imu
+    count = [0]
+
+    def odd_latch():
+        count[0] += 1
+        if count[0] % 70 == 0:
+            return
+        latch()
+        if count[0] % 50 == 0:
+            latch()
+    sim.loop._timers = [(t, p, s, e, per, odd_latch if cb == latch else cb) for t, p, s, e, per, cb in sim.loop._timers]
+
+
+def poison_nan(sim) -> None:
+    import dataclasses
+    import math
+    import random
+
+    rng = random.Random(1)
+    read = sim.navigator.imu.read
+
+    def bad_read():
+        s = read()
+        if s is not None and rng.random() < 0.01:
+            field_name = rng.choice(["gyro_rad_s", "accel_m_s2", "mag_gauss"])
+            vec = list(getattr(s, field_name))
+            vec[rng.randrange(3)] = math.nan
+            s = dataclasses.replace(s, **{field_name: tuple(vec)})
+        return s
+    sim.navigator.imu.read = bad_read
+    on_gps, on_range = sim.bridge.on_gps, sim.bridge.on_range
+    sim.bridge.on_gps = lambda fix: on_gps(dataclasses.replace(fix, lat_deg=math.nan) if rng.random() < 0.1 else fix)
+    sim.bridge.on_range = lambda r: on_range(dataclasses.replace(r, range_m=math.nan) if rng.random() < 0.1 else r)
+
+
+def clock_jitter(sim) -> None:
+    import dataclasses
+    import random
+
+    read = sim.navigator.imu.read
+    rng = random.Random(2)
+
+    def jittered():
+        s = read()
+        return None if s is None else dataclasses.replace(s, t_us=s.t_us + rng.randint(-2000, 2000))
+    sim.navigator.imu.read = jittered
+
+
+# name: (scenario, seconds, [(t_s, action)], wrap)
+CATALOG = {
+    "none (baseline)": ("hover", 20.0, [], None),
+    "GPS port closed 6-10 s and reopened": ("hover", 20.0, [(6.0, unplug_gps), (10.0, replug_gps)], keep_fixes),
+    "GPS silent 20 s (gps-outage scenario)": ("gps-outage", 60.0, [], None),
+    "IMU repeated and lost samples": ("hover", 20.0, [], imu_skips),
+    "SPI words all 0xFFFF for 1 s": ("hover", 20.0, [(5.0, pull_imu), (6.0, reconnect_imu)], None),
+    "I2C errors at 10 % of cycles": ("hover", 20.0, [(0.0, flaky_i2c)], None),
+    "50 m GPS jump for 3 s": ("hover", 20.0, [(6.0, gps_jump), (9.0, gps_jump_end)], None),
+    "NaN in sensor fields (1 % IMU, 10 % GPS/sonar)": ("hover", 20.0, [], poison_nan),
+    "IMU timestamp jitter ±2 ms": ("hover", 20.0, [], clock_jitter),
+}

@@ -1,0 +1,222 @@
+"""Reliability figures for benchmarks/RELIABILITY.md: fuzz, faults, persistence, load, soak, security.
+
+    python benchmarks/reliability.py [--soak-seconds 3600] [--kills 100] [--out benchmarks/RELIABILITY.md]
+
+Each section runs the same code as tests/reliability/ (whose fast versions run in `make test` and
+long ones in `make soak`), with the full counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import random
+import stat
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+from report import emit, header  # noqa: E402
+
+from estimator.params import get_value, param_schema  # noqa: E402
+from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
+from tests.mavnav.mavlink.harness import drive, gcs_bridge  # noqa: E402
+from tests.reliability.faults import CATALOG, gps_recovery_s, run_with_faults  # noqa: E402
+from tests.reliability.fuzz import fuzz_gps, mavlink_junk  # noqa: E402
+from tests.reliability.load import flood, soak  # noqa: E402
+from tests.reliability.persistence import kill_params_writer, kill_recorder  # noqa: E402
+
+REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
+
+
+def tmp() -> Path:
+    return Path(tempfile.mkdtemp())
+
+
+def section_fuzz() -> list[str]:
+    t0 = time.perf_counter()
+    r = fuzz_gps(100_000)
+    lines = ["## Fuzz", "",
+             "| input | count | escaped exceptions | fixes from lines without a valid checksum | notes |",
+             "|---|---|---|---|---|",
+             f"| mutated/random NMEA lines into the GPS driver | {r['lines']} | {r['escaped']} | "
+             f"{r['fixes_from_bad_lines']} | {r['bad_lines_counted']} dropped and counted, {r['fixes']} fixes from the "
+             f"{r['valid_after_mutation']} lines still valid after mutation; {time.perf_counter() - t0:.0f} s |"]
+    with gcs_bridge(tmp()) as (gcs, link, clock, bridge):
+        good = [gcs.mav.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs.mav),
+                gcs.mav.param_set_encode(1, 191, b"EKF_SONAR_SIG", 0.02, REAL32).pack(gcs.mav)]
+        junk = mavlink_junk(random.Random(3), 1 << 20, good)
+        drive(bridge, clock, 1.5)
+        o0, i0 = bridge.stats.sent.get("ODOMETRY", 0), bridge.pipeline.stats.imu
+        for k in range(0, len(junk), 4096):
+            bridge.on_link_data(link, junk[k:k + 4096])
+            drive(bridge, clock, 4.0 / 256)
+        lines.append(f"| 1 MiB of random and mutated MAVLink on the UDP link (over 4 s) | {len(junk)} B | 0 | — | "
+                     f"IMU {bridge.pipeline.stats.imu - i0} of {round(4 * 819.2)} samples, ODOMETRY "
+                     f"{bridge.stats.sent['ODOMETRY'] - o0} of 120, {bridge.stats.bad_frames} bad frames counted |")
+    return lines
+
+
+def section_params() -> list[str]:
+    rng = random.Random(4)
+    specs = list(param_schema())
+    bad_seen = 0
+    with gcs_bridge(tmp()) as (gcs, link, clock, bridge):
+        drive(bridge, clock, 1.2, peers=[gcs])
+        counts = {"valid": 0, "invalid": 0, "wrong target": 0}
+        for k in range(3000):
+            spec, kind = rng.choice(specs), rng.random()
+            target, name = (1, 191), spec.name.encode()
+            if kind < 0.4:
+                value, counts["valid"] = rng.uniform(spec.min, spec.max), counts["valid"] + 1
+            elif kind < 0.8:
+                value = rng.choice([math.nan, math.inf, -math.inf, spec.min - 1 - abs(spec.min), spec.max * 10 + 1])
+                counts["invalid"] += 1
+            elif kind < 0.9:
+                value, target = rng.uniform(spec.min, spec.max), rng.choice([(1, 1), (2, 191), (1, 197)])
+                counts["wrong target"] += 1
+            else:
+                value, name, counts["invalid"] = 1.0, b"EKF_NOPE_%d" % k, counts["invalid"] + 1
+            gcs.mav.param_set_send(*target, name, value, REAL32)
+            if k % 20 == 0:
+                drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)
+                bad_seen += sum(not (math.isfinite(get_value(bridge.ekf.params, s)) and
+                                     s.min <= get_value(bridge.ekf.params, s) <= s.max) for s in specs)
+        drive(bridge, clock, 0.5, peers=[gcs], pump_every_s=0.01)
+        answers = len(gcs.of("PARAM_VALUE"))
+        return ["", "| PARAM_SET storm | sent | accepted | refused (old value + STATUSTEXT) "
+                "| invalid values the filter ever held |", "|---|---|---|---|---|",
+                f"| valid {counts['valid']}, invalid {counts['invalid']} (NaN, inf, out of bounds, unknown names), "
+                f"wrong target {counts['wrong target']} | {sum(counts.values())} | {bridge.params.accepted} | "
+                f"{bridge.params.refused} ({answers} PARAM_VALUE answers) | {bad_seen} (checked every 20 messages) |"]
+
+
+def section_signing() -> list[str]:
+    d = tmp()
+    (d / "config").mkdir()
+    key = write_signing_key(d / "config" / "key", "storm")
+    replace = {'params_file = "sitl-params.toml"': 'params_file = "sitl-params.toml"\nsigning_key_file = "key"'}
+    with gcs_bridge(d, replace) as (gcs, link, clock, bridge):
+        drive(bridge, clock, 1.2, peers=[gcs])
+        n = 500
+        for k in range(n):
+            if k % 2:
+                gcs.conn.setup_signing(os.urandom(32), sign_outgoing=True)
+            else:
+                gcs.mav.signing.sign_outgoing, gcs.mav.signing.secret_key = False, None
+            gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+            if k % 20 == 0:
+                drive(bridge, clock, 0.02, peers=[gcs], pump_every_s=0.01)
+        drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+        refused_accepted = bridge.params.accepted
+        gcs.conn.setup_signing(key, sign_outgoing=True)
+        gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+        drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
+        signed_ok = bridge.params.accepted - refused_accepted
+    params_mode = stat.S_IMODE((d / "config" / "sitl-params.toml").stat().st_mode) if (
+        d / "config" / "sitl-params.toml").exists() else None
+    key_mode = stat.S_IMODE((d / "config" / "key").stat().st_mode)
+    os.chmod(d / "config" / "key", 0o644)
+    try:
+        load_signing_key(d / "config" / "key")
+        readable = "accepted (wrong)"
+    except SigningError as exc:
+        readable = f"refused: \"{exc}\""
+    return ["## Security", "", "| check | result |", "|---|---|",
+            f"| {n} unsigned or wrongly signed PARAM_SETs with signing on | {refused_accepted} accepted |",
+            f"| a correctly signed PARAM_SET | {'accepted' if signed_ok == 1 else 'NOT accepted'} |",
+            "| PARAM_SET for other systems/components | ignored (see the storm above: wrong targets never applied) |",
+            f"| params file mode | {oct(params_mode) if params_mode is not None else 'written on first change'} "
+            "(created 0600 by the atomic writer) |",
+            f"| key file mode (write_signing_key) | {oct(key_mode)} |",
+            f"| key file readable by others | {readable} |"]
+
+
+def section_faults() -> list[str]:
+    lines = ["## Faults in SITL (seed 7)", "",
+             "| fault | crash | STATUSTEXT | heartbeat | horiz RMS / max m | down RMS m | vel RMS m/s | extra |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, (scenario, seconds, actions, wrap) in CATALOG.items():
+        try:
+            r = run_with_faults(tmp(), scenario, seconds, actions, wrap=wrap)
+        except Exception as exc:   # noqa: BLE001 - a crash is a result here
+            lines.append(f"| {name} | **crashed: {exc}** | | | | | | |")
+            continue
+        texts = sorted(set(t for t in r.texts if not t.startswith("EKF started")))
+        states = sorted({s for _, s in r.heartbeats})
+        names = {mavlink2.MAV_STATE_ACTIVE: "ACTIVE", mavlink2.MAV_STATE_CRITICAL: "CRITICAL",
+                 mavlink2.MAV_STATE_BOOT: "BOOT"}
+        t = r.table
+        extra = ""
+        if "GPS port" in name:
+            extra = f"first fix {gps_recovery_s(r.sim):.2f} s after the port came back (goal ≤ 2 s)"
+        elif "repeated" in name:
+            extra = f"driver counted {r.sim.imu.stats.repeated} repeated, {r.sim.imu.stats.lost} lost"
+        elif "0xFFFF" in name:
+            extra = f"{r.sim.imu.stats.bus_faults} reads refused as bus faults"
+        elif "I2C" in name:
+            extra = f"{r.sim.sonar.stats.i2c_errors} I2C errors, each an invalid sample"
+        elif "NaN" in name:
+            extra = (f"{r.sim.bridge.ekf.rejected['imu']} IMU samples and {r.sim.bridge.pipeline.stats.rejected_inputs}"
+                     f" inputs refused; x, P finite")
+        elif "jitter" in name:
+            extra = f"{r.sim.bridge.pipeline.stats.timing_anomalies} stamps integrated at the nominal period"
+        elif "silent" in name:
+            q = [o.quality for o in r.odometry]
+            extra = f"ODOMETRY quality {max(q)} → {min(q)} → {q[-1]}; position σ grew and shrank again"
+        lines.append(f"| {name} | no | {'; '.join(texts) or '—'} | {' / '.join(names.get(s, str(s)) for s in states)} "
+                     f"| {t['horizontal position m'][0]:.2f} / {t['horizontal position m'][1]:.2f} | "
+                     f"{t['down position m'][0]:.3f} | {t['velocity m/s'][0]:.3f} | {extra} |")
+    return lines
+
+
+def section_persistence(kills: int) -> list[str]:
+    p = kill_params_writer(tmp(), kills)
+    r = kill_recorder(tmp(), kills)
+    return ["## Persistence (kill -9 at random moments)", "", "| target | kills | result |", "|---|---|---|",
+            f"| params file being rewritten in a loop | {p['trials']} | {p['readable']} loaded with both values |",
+            f"| `mavnav sitl --record` | {r['trials']} | {r['replayable']} read back to their last whole frame "
+            f"({r['frames_min']}–{r['frames_max']} frames) |"]
+
+
+def section_load() -> list[str]:
+    r = flood(tmp(), 10.0)
+    return ["## Load (real time, UDP flood on 127.0.0.1)", "", "| flood | IMU processed | IMU lost | loop overruns | "
+            "ODOMETRY | messages decoded |", "|---|---|---|---|---|---|",
+            f"| {r['sent']} MAVLink messages in 10 s ({r['rate_sent']:.0f}/s) at the GCS port | {r['imu_read']} of "
+            f"{r['imu_expected']} | {r['imu_lost']} | {r['overruns']} | {r['odometry_hz']:.1f} Hz (goal 30 ± 3) | "
+            f"{r['messages_in']} (the rest dropped by the kernel's socket buffer) |"]
+
+
+def section_soak(seconds: float) -> list[str]:
+    r = soak(tmp(), seconds)
+    rss = [s["rss_mb"] for s in r["samples"]]
+    return ["## Soak", "", "| simulated | wall | RSS first → last (MB) | growth after the first minute | ODOMETRY Hz "
+            "per minute | P symmetric PD at every sample |", "|---|---|---|---|---|---|",
+            f"| {seconds:.0f} s at speedup max | {r['wall_s']:.0f} s | {rss[0]:.1f} → {rss[-1]:.1f} | "
+            f"{r['rss_growth_mb']:.2f} MB (goal ≤ 5) | {min(r['odom_hz'])}–{max(r['odom_hz'])} | {r['all_spd']} |"]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--soak-seconds", type=float, default=3600.0)
+    parser.add_argument("--kills", type=int, default=100)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    lines = header("Reliability", f"python benchmarks/reliability.py --soak-seconds {args.soak_seconds:g} "
+                   f"--kills {args.kills}")
+    for part in (section_fuzz, section_params, section_signing, section_faults,
+                 lambda: section_persistence(args.kills), section_load, lambda: section_soak(args.soak_seconds)):
+        t0 = time.perf_counter()
+        lines += part() + ["", f"<sub>section time {time.perf_counter() - t0:.0f} s</sub>", ""]
+        print("\n".join(lines[-8:]), flush=True)
+    return emit(lines, args.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
