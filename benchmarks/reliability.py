@@ -27,7 +27,7 @@ from estimator.params import get_value, param_schema  # noqa: E402
 from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
 from tests.mavnav.mavlink.harness import drive, gcs_bridge  # noqa: E402
 from tests.reliability.faults import CATALOG, gps_recovery_s, run_with_faults  # noqa: E402
-from tests.reliability.fuzz import fuzz_gps, mavlink_junk  # noqa: E402
+from tests.reliability.fuzz import fuzz_gps, mavlink_junk, storm_param_set  # noqa: E402
 from tests.reliability.load import flood, soak  # noqa: E402
 from tests.reliability.persistence import kill_params_writer, kill_recorder  # noqa: E402
 
@@ -70,18 +70,8 @@ def section_params() -> list[str]:
         drive(bridge, clock, 1.2, peers=[gcs])
         counts = {"valid": 0, "invalid": 0, "wrong target": 0}
         for k in range(3000):
-            spec, kind = rng.choice(specs), rng.random()
-            target, name = (1, 191), spec.name.encode()
-            if kind < 0.4:
-                value, counts["valid"] = rng.uniform(spec.min, spec.max), counts["valid"] + 1
-            elif kind < 0.8:
-                value = rng.choice([math.nan, math.inf, -math.inf, spec.min - 1 - abs(spec.min), spec.max * 10 + 1])
-                counts["invalid"] += 1
-            elif kind < 0.9:
-                value, target = rng.uniform(spec.min, spec.max), rng.choice([(1, 1), (2, 191), (1, 197)])
-                counts["wrong target"] += 1
-            else:
-                value, name, counts["invalid"] = 1.0, b"EKF_NOPE_%d" % k, counts["invalid"] + 1
+            category, target, name, value = storm_param_set(rng, specs, k)
+            counts[category] += 1
             gcs.mav.param_set_send(*target, name, value, REAL32)
             if k % 20 == 0:
                 drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)

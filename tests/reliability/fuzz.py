@@ -100,3 +100,20 @@ def mavlink_junk(rng: random.Random, size: int, good_frames: list[bytes]) -> byt
                 f = f[:rng.randrange(1, len(f))]
             out += f
     return bytes(out[:size])
+
+
+def storm_param_set(rng: random.Random, specs, k: int):
+    """One PARAM_SET of a storm: ``(category, (target_system, target_component), name, value)``;
+    40 % valid, 40 % invalid values, 10 % for another system or component, 10 % unknown names."""
+    import math
+
+    spec, kind = rng.choice(specs), rng.random()
+    if kind < 0.4:
+        return "valid", (1, 191), spec.name.encode(), rng.uniform(spec.min, spec.max)
+    if kind < 0.8:
+        value = rng.choice([math.nan, math.inf, -math.inf, spec.min - 1 - abs(spec.min), spec.max * 10 + 1])
+        return "invalid", (1, 191), spec.name.encode(), value
+    if kind < 0.9:
+        return "wrong target", rng.choice([(1, 1), (2, 191), (1, 197)]), spec.name.encode(), \
+            rng.uniform(spec.min, spec.max)
+    return "invalid", (1, 191), b"EKF_NOPE_%d" % k, 1.0

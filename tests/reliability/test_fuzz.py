@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from estimator.params import param_schema
 from mavnav.mavlink.codec import write_signing_key
 from tests.mavnav.mavlink.harness import drive, gcs_bridge
-from tests.reliability.fuzz import fuzz_gps, mavlink_junk
+from tests.reliability.fuzz import fuzz_gps, mavlink_junk, storm_param_set
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 
@@ -44,24 +44,10 @@ def test_param_set_storm_never_lets_an_invalid_value_through(tmp_path):
     specs = list(param_schema())
     with gcs_bridge(tmp_path) as (gcs, link, clock, bridge):
         drive(bridge, clock, 1.2, peers=[gcs])
-        sent = {"valid": 0, "invalid": 0, "other": 0}
+        sent = {"valid": 0, "invalid": 0, "wrong target": 0}
         for k in range(600):
-            spec = rng.choice(specs)
-            kind = rng.random()
-            target = (1, 191)
-            name = spec.name.encode()
-            if kind < 0.4:
-                value = rng.uniform(spec.min, spec.max)
-                sent["valid"] += 1
-            elif kind < 0.8:
-                value = rng.choice([math.nan, math.inf, -math.inf, spec.min - 1 - abs(spec.min), spec.max * 10 + 1])
-                sent["invalid"] += 1
-            elif kind < 0.9:
-                value, target = rng.uniform(spec.min, spec.max), rng.choice([(1, 1), (2, 191), (1, 197)])
-                sent["other"] += 1
-            else:
-                value, name = 1.0, b"EKF_NOPE_%d" % k
-                sent["invalid"] += 1
+            category, target, name, value = storm_param_set(rng, specs, k)
+            sent[category] += 1
             gcs.mav.param_set_send(*target, name, value, REAL32)
             if k % 20 == 0:
                 drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)
