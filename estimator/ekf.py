@@ -350,10 +350,15 @@ class Ekf:
 
     def pose_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
-        J = np.zeros((6, self.layout.size))
-        J[0:3, 0:3] = np.eye(3)
-        J[3:6, QUAT] = euler_jacobian(self.x[QUAT])
-        return J @ self.P @ J.T
+        J = euler_jacobian(self.x[QUAT])          # only position and q enter: small blocks
+        P = self.P
+        cross = P[POS, QUAT] @ J.T
+        C = np.empty((6, 6))
+        C[0:3, 0:3] = P[POS, POS]
+        C[0:3, 3:6] = cross
+        C[3:6, 0:3] = cross.T
+        C[3:6, 3:6] = J @ P[QUAT, QUAT] @ J.T
+        return C
 
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""

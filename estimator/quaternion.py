@@ -92,18 +92,18 @@ def euler_jacobian(q: np.ndarray) -> np.ndarray:
     """∂[roll, pitch, yaw]/∂q at a unit quaternion, shape (3, 4), closed form.
 
     Maps the filter's 4×4 quaternion covariance to roll/pitch/yaw variances: Σ_e = J Σ_q Jᵀ.
+    (Plain floats: this runs for every ODOMETRY.)
     """
-    w, x, y, z = q
+    w, x, y, z = (float(v) for v in q)
     n1, d1 = 2 * (w * x + y * z), w * w - x * x - y * y + z * z
     s = max(-1.0 + 1e-12, min(1.0 - 1e-12, 2 * (w * y - x * z)))
     n3, d3 = 2 * (w * z + x * y), w * w + x * x - y * y - z * z
-    dn1, dd1 = 2 * np.array([x, w, z, y]), 2 * np.array([w, -x, -y, z])
-    ds = 2 * np.array([y, -z, w, -x])
-    dn3, dd3 = 2 * np.array([z, y, x, w]), 2 * np.array([w, x, -y, -z])
-    return np.vstack([
-        (d1 * dn1 - n1 * dd1) / (n1 * n1 + d1 * d1),
-        ds / math.sqrt(1.0 - s * s),
-        (d3 * dn3 - n3 * dd3) / (n3 * n3 + d3 * d3),
+    k1, k3 = 2.0 / (n1 * n1 + d1 * d1), 2.0 / (n3 * n3 + d3 * d3)
+    k2 = 2.0 / math.sqrt(1.0 - s * s)
+    return np.array([
+        [k1 * (d1 * x - n1 * w), k1 * (d1 * w + n1 * x), k1 * (d1 * z + n1 * y), k1 * (d1 * y - n1 * z)],
+        [k2 * y, -k2 * z, k2 * w, -k2 * x],
+        [k3 * (d3 * z - n3 * w), k3 * (d3 * y - n3 * x), k3 * (d3 * x + n3 * y), k3 * (d3 * w + n3 * z)],
     ])
 
 
