@@ -12,7 +12,9 @@ Policy (the thesis's, extended for model ``bias``):
   thesis's priority order: GPS (position, then RMC velocity for model ``bias``), sonar, then
   magnetometer (at ``mag_rate_hz``), then barometer (model ``bias``, at ``baro_rate_hz``, only
   while the sonar has had no valid reading for 0.5 s: above its range).
-- Invalid sonar samples and GPS fixes without a fix never reach the filter.
+- Invalid sonar samples and GPS fixes without a fix never reach the filter, nor does a sonar
+  reading farther than 0.5 m from both of the two before it (a spike; a real step is fused from
+  its second reading on).
 - GPS latency: fixes are fused when they arrive (the thesis's choice); their validity stamp is
   kept in the record for later delayed fusion.
 """
@@ -33,6 +35,7 @@ from estimator.measurements.gps_velocity import velocity_from_rmc
 from estimator.status import FusionStatus
 
 SONAR_FRESH_US = 500_000
+SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
 
 
 @dataclass
@@ -58,6 +61,7 @@ class PipelineStats:
     imu_gaps: int = 0
     timing_anomalies: int = 0
     rejected_inputs: int = 0
+    sonar_spikes: int = 0
     statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
 
 
@@ -72,6 +76,7 @@ class Pipeline:
         self.stats = PipelineStats()
         self._align: list[ImuSample] = []
         self._align_ranges: list[RangeSample] = []
+        self._recent_ranges: list[float] = []
         self._last_imu: ImuSample | None = None
         self._gps: list[GpsFix] = []
         self._sonar: list[RangeSample] = []
@@ -105,6 +110,12 @@ class Pipeline:
         self._last_range = sample
         if sample.valid and math.isfinite(sample.range_m):
             self.stats.sonar_valid += 1
+            recent, self._recent_ranges = self._recent_ranges, [*self._recent_ranges[-1:], sample.range_m]
+            if not any(abs(sample.range_m - r) <= SONAR_SPIKE_M for r in recent):
+                # the MB1242's "large noise spikes" (thesis ch. 5.1): not fused until a second
+                # reading agrees (a real step, e.g. flying over a table, passes one sample later)
+                self.stats.sonar_spikes += 1
+                return
             if not self.ekf.initialized:
                 self._align_ranges.append(sample)
                 del self._align_ranges[:-64]
@@ -155,11 +166,15 @@ class Pipeline:
         # the median of the sonar readings during alignment: one spike must not set the ground
         recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
         height = float(np.median(recent)) if recent else 0.0
-        if self.origin is None:
-            fix = self._gps[-1]
-            self.origin = GeoOrigin(fix.lat_deg, fix.lon_deg, fix.height_m - height)
-        pos = geodetic_to_ned(self.origin, self._gps[-1].lat_deg, self._gps[-1].lon_deg,
-                              self._gps[-1].height_m) if self._gps else np.array([0.0, 0.0, -height])
+        pos = np.array([0.0, 0.0, -height])
+        if self._gps:
+            # the median of the fixes during alignment: one outlier must not set the origin
+            window = [f for f in self._gps if f.rx_t_us >= recent_start_us] or self._gps[-1:]
+            lat, lon, h = (float(np.median([getattr(f, key) for f in window]))
+                           for key in ("lat_deg", "lon_deg", "height_m"))
+            if self.origin is None:
+                self.origin = GeoOrigin(lat, lon, h - height)
+            pos = geodetic_to_ned(self.origin, lat, lon, h)
         if height > 0:
             pos[2] = -height
         if self.options.declination_fn is not None:
