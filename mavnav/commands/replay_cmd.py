@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -49,14 +48,17 @@ def run(args: argparse.Namespace) -> int:
     if not args.input.exists():
         print(f"error: {args.input}: no such file", file=sys.stderr)
         return 1
-    t0 = time.perf_counter()
+    from drivers.clock import MonotonicClock
+
+    clock = MonotonicClock()
+    t0 = clock.now_us()
     try:
         result = replay(config, args.input, args.output, args.sensor_component, progress=sys.stderr.isatty(),
                         changes=changes)
     except ParamError as exc:
         print(f"error: --set: {exc}", file=sys.stderr)
         return 1
-    wall = time.perf_counter() - t0
+    wall = (clock.now_us() - t0) / 1e6
     print(f"replayed {result.imu} IMU samples, {result.gps} GPS fixes, {result.ranges} ranges in {wall:.1f} s; "
           f"wrote {result.outputs} frames to {args.output}")
     return 0
