@@ -27,7 +27,13 @@ from estimator.params import get_value, param_schema  # noqa: E402
 from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
 from tests.mavnav.mavlink.harness import drive, gcs_bridge  # noqa: E402
 from tests.reliability.faults import CATALOG, gps_recovery_s, run_with_faults  # noqa: E402
-from tests.reliability.fuzz import fuzz_gps, mavlink_junk, storm_param_set  # noqa: E402
+from tests.reliability.fuzz import (  # noqa: E402
+    fuzz_gps,
+    junk_into_pty,
+    junk_over_tcp,
+    mavlink_junk,
+    storm_param_set,
+)
 from tests.reliability.load import flood, soak  # noqa: E402
 from tests.reliability.persistence import kill_params_writer, kill_recorder  # noqa: E402
 
@@ -59,6 +65,13 @@ def section_fuzz() -> list[str]:
         lines.append(f"| 1 MiB of random and mutated MAVLink on the UDP link (over 4 s) | {len(junk)} B | 0 | — | "
                      f"IMU {bridge.pipeline.stats.imu - i0} of {round(4 * 819.2)} samples, ODOMETRY "
                      f"{bridge.stats.sent['ODOMETRY'] - o0} of 120, {bridge.stats.bad_frames} bad frames counted |")
+    t = junk_over_tcp(1 << 20)
+    lines.append(f"| 1 MiB of junk from a TCP 'autopilot' (over 4 s) | {t['sent']} B | 0 | — | IMU {t['imu']} of "
+                 f"{t['imu_expected']}, ODOMETRY {t['odometry']} of 120, {t['bad_frames']} bad frames |")
+    r = run_with_faults(tmp(), "hover", 14.0, wrap=lambda sim: junk_into_pty(sim, 1 << 20, 10.0))
+    lines.append(f"| 1 MiB of junk into the autopilot's pty (serial link, pyserial) in SITL, 10 s | "
+                 f"{r.sim.junk_sent} B | 0 | — | IMU lost {r.sim.imu.stats.lost}, {r.sim.bridge.pipeline.stats.imu} of "
+                 f"{round(14 * 819.2)} samples, {r.sim.bridge.stats.bad_frames} bad frames |")
     return lines
 
 

@@ -117,3 +117,68 @@ def storm_param_set(rng: random.Random, specs, k: int):
         return "wrong target", rng.choice([(1, 1), (2, 191), (1, 197)]), spec.name.encode(), \
             rng.uniform(spec.min, spec.max)
     return "invalid", (1, 191), b"EKF_NOPE_%d" % k, 1.0
+
+
+def junk_into_pty(sim, total_bytes: int, seconds: float, seed: int = 5) -> None:
+    """Schedule ``total_bytes`` of MAVLink junk from the fake autopilot's side of the pty."""
+    import os
+
+    rng = random.Random(seed)
+    ap = sim.autopilot
+    good = [ap.mav.heartbeat_encode(2, 3, 0, 0, 4).pack(ap.mav),
+            ap.mav.param_set_encode(1, 191, b"EKF_SONAR_SIG", 0.02, 9).pack(ap.mav)]
+    chunk = max(1, int(total_bytes / (seconds * 100)))
+    sim.junk_sent = 0
+
+    def write():
+        if sim.junk_sent < total_bytes:
+            data = mavlink_junk(rng, chunk, good)
+            try:
+                sim.junk_sent += os.write(ap._master, data)
+            except BlockingIOError:
+                pass
+    sim.loop.every(10_000, write, sim.clock.now_us() + 1_500_000, priority=4)
+
+
+def junk_over_tcp(total_bytes: int, seconds: float = 4.0, seed: int = 6) -> dict:
+    """A TCP 'autopilot' that sends junk to the bridge's TCP client link; the bridge keeps its rate."""
+    import socket
+    import tempfile
+    from pathlib import Path
+
+    from mavnav.mavlink.links import TcpLink, parse_url
+    from tests.mavnav.mavlink.harness import drive, make_bridge
+
+    rng = random.Random(seed)
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    link = TcpLink(parse_url(f"tcp:127.0.0.1:{server.getsockname()[1]}"))
+    clock, _, bridge = make_bridge(Path(tempfile.mkdtemp()), [link])
+    drive(bridge, clock, 0.05)
+    conn, _ = server.accept()
+    conn.setblocking(False)
+    drive(bridge, clock, 1.2)
+    from pymavlink.dialects.v20 import common as mavlink2
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    junk = mavlink_junk(rng, total_bytes, [mav.heartbeat_encode(2, 3, 0, 0, 4).pack(mav)])
+    o0, i0, sent = bridge.stats.sent.get("ODOMETRY", 0), bridge.pipeline.stats.imu, 0
+    steps = 200
+    for k in range(steps):
+        piece = junk[k * len(junk) // steps:(k + 1) * len(junk) // steps]
+        try:
+            sent += conn.send(piece)
+        except BlockingIOError:
+            pass
+        drive(bridge, clock, seconds / steps)
+        try:
+            conn.recv(1 << 20)
+        except BlockingIOError:
+            pass
+    result = {"sent": sent, "imu": bridge.pipeline.stats.imu - i0, "imu_expected": round(seconds * 819.2),
+              "odometry": bridge.stats.sent["ODOMETRY"] - o0, "bad_frames": bridge.stats.bad_frames}
+    conn.close()
+    server.close()
+    link.close()
+    return result

@@ -84,3 +84,17 @@ def test_signing_refuses_every_unsigned_or_badly_signed_param_set(tmp_path):
         gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
         drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
         assert bridge.params.accepted == 1
+
+
+def test_junk_on_the_serial_pty_link_during_sitl(tmp_path):
+    from tests.reliability.faults import run_with_faults
+    from tests.reliability.fuzz import junk_into_pty
+    r = run_with_faults(tmp_path, "hover", 8.0, wrap=lambda sim: junk_into_pty(sim, 200_000, 5.0))
+    assert r.sim.junk_sent > 150_000 and r.sim.bridge.stats.bad_frames > 100
+    assert r.sim.imu.stats.lost == 0 and r.sim.bridge.pipeline.stats.imu >= round(8.0 * 819.2) - 2
+
+
+def test_junk_on_a_tcp_link():
+    from tests.reliability.fuzz import junk_over_tcp
+    r = junk_over_tcp(200_000)
+    assert r["sent"] > 150_000 and r["imu"] >= r["imu_expected"] - 2 and r["odometry"] >= 108
