@@ -53,6 +53,7 @@ class InitialSigmas:
     """1-σ uncertainty of the initial state."""
 
     pos_m: float = 3.0
+    pos_down_m: float | None = None     # None: pos_m (e.g. set from the sonar when it gave the height)
     vel_m_s: float = 0.5
     roll_pitch_rad: float = 0.05
     yaw_rad: float = 0.3
@@ -110,7 +111,7 @@ class Ekf:
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
         P = np.zeros((self.layout.size, self.layout.size))
-        P[POS, POS] = np.eye(3) * s.pos_m ** 2
+        P[POS, POS] = np.diag([s.pos_m ** 2, s.pos_m ** 2, (s.pos_m if s.pos_down_m is None else s.pos_down_m) ** 2])
         P[VEL, VEL] = np.eye(3) * s.vel_m_s ** 2
         q = x[QUAT]
         xi = quat_left_matrix(q)[:, 1:]   # δq ≈ ½ Ξ δθ for a small body rotation δθ

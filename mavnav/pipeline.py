@@ -185,7 +185,10 @@ class Pipeline:
         has_mag = math.isfinite(float(np.sum(mag))) and np.hypot(mag[0], mag[1]) > 1e-6
         q = align(accel, mag if has_mag else None, self.options.declination_rad)
         p = self.ekf.params
-        self.ekf.initialize(pos, [0.0, 0.0, 0.0], q, InitialSigmas(pos_m=p.gps_xy_sigma_m))
+        # static alignment: the vehicle is at rest (0.1 m/s), and the sonar, when it gave the
+        # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
+        sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, pos_down_m=0.05 if height > 0 else None, vel_m_s=0.1)
+        self.ekf.initialize(pos, [0.0, 0.0, 0.0], q, sigmas)
         self._ref_pressure_pa = pressure if pressure > 0 else None
         self._start_height_m = -float(pos[2])
         self._gps.clear()
