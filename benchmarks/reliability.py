@@ -9,7 +9,6 @@ long ones in `make soak`), with the full counts.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import random
 import stat
@@ -23,7 +22,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from report import emit, header  # noqa: E402
 
-from estimator.params import get_value, param_schema  # noqa: E402
 from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
 from tests.mavnav.mavlink.harness import drive, gcs_bridge  # noqa: E402
 from tests.reliability.faults import CATALOG, gps_recovery_s, run_with_faults  # noqa: E402
@@ -32,7 +30,7 @@ from tests.reliability.fuzz import (  # noqa: E402
     junk_into_pty,
     junk_over_tcp,
     mavlink_junk,
-    storm_param_set,
+    run_param_storm,
 )
 from tests.reliability.load import flood, soak  # noqa: E402
 from tests.reliability.persistence import kill_params_writer, kill_recorder  # noqa: E402
@@ -76,27 +74,17 @@ def section_fuzz() -> list[str]:
 
 
 def section_params() -> list[str]:
-    rng = random.Random(4)
-    specs = list(param_schema())
-    bad_seen = 0
     with gcs_bridge(tmp()) as (gcs, link, clock, bridge):
         drive(bridge, clock, 1.2, peers=[gcs])
-        counts = {"valid": 0, "invalid": 0, "wrong target": 0}
-        for k in range(3000):
-            category, target, name, value = storm_param_set(rng, specs, k)
-            counts[category] += 1
-            gcs.mav.param_set_send(*target, name, value, REAL32)
-            if k % 20 == 0:
-                drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)
-                bad_seen += sum(not (math.isfinite(get_value(bridge.ekf.params, s)) and
-                                     s.min <= get_value(bridge.ekf.params, s) <= s.max) for s in specs)
-        drive(bridge, clock, 0.5, peers=[gcs], pump_every_s=0.01)
+        counts = run_param_storm(gcs, bridge, clock, 3000)
         answers = len(gcs.of("PARAM_VALUE"))
+        sent = counts["valid"] + counts["invalid"] + counts["wrong target"]
         return ["", "| PARAM_SET storm | sent | accepted | refused (old value + STATUSTEXT) "
                 "| invalid values the filter ever held |", "|---|---|---|---|---|",
                 f"| valid {counts['valid']}, invalid {counts['invalid']} (NaN, inf, out of bounds, unknown names), "
-                f"wrong target {counts['wrong target']} | {sum(counts.values())} | {bridge.params.accepted} | "
-                f"{bridge.params.refused} ({answers} PARAM_VALUE answers) | {bad_seen} (checked every 20 messages) |"]
+                f"wrong target {counts['wrong target']} | {sent} | {bridge.params.accepted} | "
+                f"{bridge.params.refused} ({answers} PARAM_VALUE answers) | {counts['bad_seen']} (checked every 20 "
+                "messages) |"]
 
 
 def section_signing() -> list[str]:

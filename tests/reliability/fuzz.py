@@ -182,3 +182,25 @@ def junk_over_tcp(total_bytes: int, seconds: float = 4.0, seed: int = 6) -> dict
     server.close()
     link.close()
     return result
+
+
+def run_param_storm(gcs, bridge, clock, messages: int, seed: int = 4) -> dict:
+    """Send a storm from ``gcs``; every 20 messages, count parameters the filter holds outside the schema."""
+    import math
+
+    from estimator.params import get_value, param_schema
+    from tests.mavnav.mavlink.harness import drive
+
+    rng = random.Random(seed)
+    specs = list(param_schema())
+    counts = {"valid": 0, "invalid": 0, "wrong target": 0, "bad_seen": 0}
+    for k in range(messages):
+        category, target, name, value = storm_param_set(rng, specs, k)
+        counts[category] += 1
+        gcs.mav.param_set_send(*target, name, value, 9)      # REAL32
+        if k % 20 == 0:
+            drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)
+            counts["bad_seen"] += sum(not (math.isfinite(v := get_value(bridge.ekf.params, s)) and s.min <= v <= s.max)
+                                      for s in specs)
+    drive(bridge, clock, 0.5, peers=[gcs], pump_every_s=0.01)
+    return counts

@@ -6,10 +6,9 @@ import random
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from estimator.params import param_schema
 from mavnav.mavlink.codec import write_signing_key
 from tests.mavnav.mavlink.harness import drive, gcs_bridge
-from tests.reliability.fuzz import fuzz_gps, mavlink_junk, storm_param_set
+from tests.reliability.fuzz import fuzz_gps, mavlink_junk, run_param_storm
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 
@@ -40,22 +39,10 @@ def test_1_mb_of_junk_on_a_link_keeps_the_imu_rate(tmp_path):
 
 
 def test_param_set_storm_never_lets_an_invalid_value_through(tmp_path):
-    rng = random.Random(4)
-    specs = list(param_schema())
     with gcs_bridge(tmp_path) as (gcs, link, clock, bridge):
         drive(bridge, clock, 1.2, peers=[gcs])
-        sent = {"valid": 0, "invalid": 0, "wrong target": 0}
-        for k in range(600):
-            category, target, name, value = storm_param_set(rng, specs, k)
-            sent[category] += 1
-            gcs.mav.param_set_send(*target, name, value, REAL32)
-            if k % 20 == 0:
-                drive(bridge, clock, 0.05, peers=[gcs], pump_every_s=0.01)
-                for s in specs:   # the filter never holds an invalid value, at any moment
-                    from estimator.params import get_value
-                    v = get_value(bridge.ekf.params, s)
-                    assert math.isfinite(v) and s.min <= v <= s.max
-        drive(bridge, clock, 0.5, peers=[gcs], pump_every_s=0.01)
+        sent = run_param_storm(gcs, bridge, clock, 600)
+        assert sent["bad_seen"] == 0                                   # never an invalid value, at any check
         assert bridge.params.accepted + bridge.params.refused <= sent["valid"] + sent["invalid"]
         assert bridge.params.refused >= sent["invalid"] * 0.95       # UDP on loopback: essentially none lost
         assert bridge.params.accepted <= sent["valid"]
