@@ -128,6 +128,10 @@ def main() -> int:
         "|---|---|---|---|---|---|",
     ]
     for model, step, us, ref_us, ratio in rows:
+        if step == "predict" and model == "bias":
+            # the goal is the thesis predict's; model bias has 16 states against the 10-state reference
+            lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | (16 states; no goal) |")
+            continue
         goal = 0.25 if step == "predict" else 0.5
         verdict = "met" if ratio <= goal else "missed"
         lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | ≤ {goal} ({verdict}) |")
