@@ -80,13 +80,11 @@ class Pipeline:
         self._last_imu: ImuSample | None = None
         self._gps: list[GpsFix] = []
         self._sonar: list[RangeSample] = []
-        self._last_range: RangeSample | None = None
         self._last_valid_range_us: int | None = None
         self._next_mag_us = 0
         self._next_baro_us = 0
         self._ref_pressure_pa: float | None = None
         self._start_height_m = 0.0
-        self._first_fix: GpsFix | None = None
 
     @property
     def initialized(self) -> bool:
@@ -102,12 +100,9 @@ class Pipeline:
         if not math.isfinite(fix.lat_deg + fix.lon_deg + fix.alt_msl_m + fix.geoid_sep_m):
             self.stats.rejected_inputs += 1      # a broken fix must not become the origin
             return
-        if self._first_fix is None:
-            self._first_fix = fix
         self._gps.append(fix)
 
     def on_range(self, sample: RangeSample) -> None:
-        self._last_range = sample
         if sample.valid and math.isfinite(sample.range_m):
             self.stats.sonar_valid += 1
             recent, self._recent_ranges = self._recent_ranges, [*self._recent_ranges[-1:], sample.range_m]

@@ -120,7 +120,7 @@ class SitlRun:
                            c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
         self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
                             c.sonar.min_range_m, c.sonar.max_range_m)
-        self.world = self._restart_world_clock()
+        self.world.restart_time()
         self.loop = EventLoop(self.clock, SteppedWaiter(self.clock, options.speedup))
         self.world.attach(self.loop)
         self.navigator = Navigator(self.bridge, self.loop, self.imu, self.gps, self.sonar, c.imu.sample_rate_hz,
@@ -136,10 +136,6 @@ class SitlRun:
         self.loop.every(100_000, self._sample_errors, priority=8)
         if options.status:
             self.loop.every(1_000_000, self._status, self.clock.now_us() + 1_000_000, priority=9)
-
-    def _restart_world_clock(self) -> World:
-        self.world._t0_us = self.clock.now_us()  # scenario time 0 = when the drivers are ready
-        return self.world
 
     @property
     def duration_s(self) -> float:

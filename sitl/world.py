@@ -41,6 +41,10 @@ class World:
         self._outage = gps_outage_s
         self.last_truth: TruthState | None = None
 
+    def restart_time(self) -> None:
+        """Scenario time 0 is now (when the drivers are ready, after the IMU's reset wait)."""
+        self._t0_us = self.clock.now_us()
+
     def t_s(self) -> float:
         return (self.clock.now_us() - self._t0_us) / 1e6
 

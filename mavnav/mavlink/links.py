@@ -181,7 +181,6 @@ class TcpLink:
         self._connected = code == 0
         if code not in (0, errno.EINPROGRESS, errno.EALREADY):
             self._drop(now_us, OSError(code, errno.errorcode.get(code, str(code))))
-        self._pending_connect = code == errno.EINPROGRESS
 
     def _drop(self, now_us: int, exc: OSError) -> None:
         self.stats.errors += 1
