@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator import kalman
-from estimator.gate import chi2_threshold
+from estimator.fusion_plan import FusionPlan, make_plan
 from estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from estimator.params import FilterParams, with_changes
 from estimator.predict import Propagator, process_noise_diag
@@ -88,7 +88,8 @@ class Ekf:
         self._q_dt = math.nan
         self._steps = 0
         self._updates = 0
-        self._noise: dict[str, np.ndarray] = {}
+        self._plans: dict[str, FusionPlan] = {}
+        self._frozen_kinematic = None if options.update_attitude else QUAT   # thesis §4.4.1 option
 
     # -- set-up --------------------------------------------------------------------------------
     def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = InitialSigmas(),
@@ -129,7 +130,7 @@ class Ekf:
         """
         self.params = with_changes(self.params, changes)
         self._q_dt = math.nan
-        self._noise = {}
+        self._plans = {}
         return self.params
 
     # -- predict -------------------------------------------------------------------------------
@@ -179,14 +180,14 @@ class Ekf:
     def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int) -> FusionStatus:
         """GPS position in local NED (m), with the gate-timeout reset described above."""
         z = np.asarray(pos_ned, dtype=float)
-        status = self._fuse_model("gps_pos", gps_position, z, t_us, self._kinematic_frozen())
+        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic)
         if status.fused or status.reason != "gate":
             self._gps_rejecting_since_us = None
             return status
         if self._gps_rejecting_since_us is None:
             self._gps_rejecting_since_us = t_us
         elif (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            self._reset_position(z, self._noise_of("gps_pos", gps_position.noise))
+            self._reset_position(z, self._plans["gps_pos"].R)
             self._gps_rejecting_since_us = None
             return status._replace(fused=True, reason="reset")
         return status
@@ -194,87 +195,109 @@ class Ekf:
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int) -> FusionStatus:
         """GPS horizontal velocity (north, east), m/s."""
         z = np.asarray(vel_ne_m_s, dtype=float)
-        return self._fuse_model("gps_vel", gps_velocity, z, t_us, self._kinematic_frozen())
+        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic)
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
-        z = np.array([float(range_m)])
-        if math.isfinite(z[0]) and not self.options.sonar_min_m <= z[0] <= self.options.sonar_max_m:
-            return self._refuse("sonar", t_us, z, "out of range")
-        return self._fuse_model("sonar", sonar_height, z, t_us, self._kinematic_frozen(), self._tilt)
+        z = float(range_m)
+        if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
+            return self._refuse("sonar", t_us, 1, "out of range")
+        return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic, (self._tilt,))
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
-        return self._fuse_model("baro", baro_height, np.array([float(height_m)]), t_us, self._kinematic_frozen())
+        return self._fuse_scalar("baro", baro_height, float(height_m), t_us, self._frozen_kinematic)
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
         """Tilt-compensate the field with the current roll/pitch and fuse the heading."""
         mag = np.asarray(mag_frd, dtype=float)
         if not (np.isfinite(mag).all() and math.isfinite(declination_rad)):
-            return self._refuse("mag", t_us, np.full(1, np.nan), "non-finite")
+            return self._refuse("mag", t_us, 1, "non-finite")
         roll, pitch, _ = euler_from_quat(self.x[QUAT])
         return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us)
 
     def fuse_yaw(self, yaw_rad: float, t_us: int) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
-        return self._fuse_model("mag", mag_yaw, np.array([float(yaw_rad)]), t_us, None, wrap=True)
+        return self._fuse_scalar("mag", mag_yaw, float(yaw_rad), t_us, None, wrap=True)
 
-    def _fuse_model(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None, *args,
-                    wrap: bool = False) -> FusionStatus:
-        """Fuse ``z`` through a measurement-model module (its predict, jacobian and noise)."""
-        x = self.x
-        return self._fuse(sensor, t_us, z, model.predict(x, *args), model.jacobian(x, self.layout.size, *args),
-                          self._noise_of(sensor, model.noise), frozen, wrap)
+    def _plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
+        """The sensor's R, constant H and gate, rebuilt after each parameter change."""
+        plan = self._plans.get(sensor)
+        if plan is None:
+            plan = self._plans[sensor] = make_plan(sensor, model, args, self.params, self.options.gate,
+                                                   self.layout.size)
+        return plan
 
-    def _noise_of(self, sensor: str, noise_fn) -> np.ndarray:
-        """R for a sensor, cached until the next parameter change."""
-        R = self._noise.get(sensor)
-        if R is None:
-            R = self._noise[sensor] = noise_fn(self.params)
-        return R
-
-    def _kinematic_frozen(self) -> slice | None:
-        """Thesis §4.4.1 option: position/velocity updates leave the quaternion alone."""
-        return None if self.options.update_attitude else QUAT
-
-    def _refuse(self, sensor: str, t_us: int, z: np.ndarray, reason: str) -> FusionStatus:
+    def _refuse(self, sensor: str, t_us: int, m: int, reason: str) -> FusionStatus:
         self.rejected[sensor] += 1
-        nan = np.full(z.shape, np.nan)
+        nan = (math.nan,) * m
         return FusionStatus(sensor, t_us, nan, nan, math.nan, False, reason)
 
-    def _fuse(self, sensor: str, t_us: int, z: np.ndarray, h: np.ndarray, H: np.ndarray, R: np.ndarray,
-              frozen: slice | None, wrap: bool = False) -> FusionStatus:
+    def _fuse_scalar(self, sensor: str, model, z: float, t_us: int, frozen: slice | None, args: tuple = (),
+                     wrap: bool = False) -> FusionStatus:
+        """Fuse one scalar ``z`` through a measurement-model module."""
         if not self.initialized:
-            return self._refuse(sensor, t_us, z, "not initialised")
-        if not math.isfinite(sum(z.tolist())):
-            return self._refuse(sensor, t_us, z, "non-finite")
+            return self._refuse(sensor, t_us, 1, "not initialised")
+        if not math.isfinite(z):
+            return self._refuse(sensor, t_us, 1, "non-finite")
         x, P = self.x, self.P
-        gate_sigma = self.params.gate_sigma if self.options.gate else 5.0
-        if len(z) == 1:
-            y = float(z[0]) - float(h[0])
-            if wrap:
-                y = wrap_pi(y)
-            hrow = H[0]
-            hp = hrow @ P
-            s = float(hp @ hrow) + float(R[0, 0])
-            if not (math.isfinite(s) and s > 0.0):
-                return self._diverged_in_update(sensor, t_us, z)
-            ratio = y * y / s / chi2_threshold(gate_sigma, 1)
-            innovation, innovation_var = np.array([y]), np.array([s])
-            if self._gate_fails(ratio):
-                return self._gated(sensor, t_us, innovation, innovation_var, ratio)
-            x_new, P_new = kalman.joseph_update_scalar(x, P, y, hp, s, frozen)
+        plan = self._plans.get(sensor) or self._plan(sensor, model, args)
+        if plan.selection is not None:
+            k, sign = plan.selection[0].start, plan.selection[1]
+            y = z - sign * float(x[k])
+            hp, s = P[k], float(P[k, k]) + plan.r_diag[0]     # sign-free: see kalman.selection_of
         else:
-            innovation = z - h
-            HP, S = kalman.innovation_covariance(P, H, R)
-            innovation_var = np.diagonal(S).copy()
-            if not (math.isfinite(float(S.sum())) and innovation_var.min() > 0.0):
-                return self._diverged_in_update(sensor, t_us, z)
-            S_inv = kalman.small_inverse(S)
-            ratio = float(innovation @ S_inv @ innovation) / chi2_threshold(gate_sigma, len(z))
-            if self._gate_fails(ratio):
-                return self._gated(sensor, t_us, innovation, innovation_var, ratio)
-            x_new, P_new = kalman.joseph_update(x, P, innovation, HP, S, S_inv, frozen)
+            if plan.H is None:
+                h, hrow = model.predict_and_jacobian(x, self.layout.size, *args)
+            else:
+                hrow = plan.H[0]
+                h = float(hrow.dot(x))
+            y, sign = z - h, 1.0
+            hp = np.dot(hrow, P)
+            s = float(hp.dot(hrow)) + plan.r_diag[0]
+        if wrap:
+            y = wrap_pi(y)
+        if not (math.isfinite(s) and s > 0.0):
+            return self._diverged_in_update(sensor, t_us, 1)
+        ratio = y * y / s / plan.threshold
+        if plan.gating and not ratio <= 1.0:
+            return self._gated(sensor, t_us, (y,), (s,), ratio)
+        x_new, P_new = kalman.joseph_update_scalar(x, P, sign * y, hp, s, frozen)
+        return self._accept(sensor, t_us, x_new, P_new, (y,), (s,), ratio)
+
+    def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None) -> FusionStatus:
+        """Fuse a 2- or 3-vector ``z`` through a measurement-model module."""
+        zs = z.tolist()
+        m = len(zs)
+        if not self.initialized:
+            return self._refuse(sensor, t_us, m, "not initialised")
+        if not math.isfinite(sum(zs)):
+            return self._refuse(sensor, t_us, m, "non-finite")
+        x, P = self.x, self.P
+        plan = self._plans.get(sensor) or self._plan(sensor, model)
+        if plan.selection is not None:
+            states, sign = plan.selection
+            HP, S_rows, hs = P[states], P[states, states].tolist(), x[states].tolist()   # sign: kalman.selection_of
+        else:
+            H = model.jacobian(x, self.layout.size) if plan.H is None else plan.H
+            hs = (model.predict(x) if plan.H is None else np.dot(H, x)).tolist()
+            HP, sign = np.dot(H, P), 1.0
+            S_rows = np.dot(HP, H.T).tolist()
+        innovation = tuple([a - b for a, b in zip(zs, hs, strict=True)])
+        terms = kalman.gain_inputs(S_rows, plan.r_diag, innovation)
+        if terms is None:
+            return self._diverged_in_update(sensor, t_us, m)
+        S_inv, S_half, nis, innovation_var = terms
+        ratio = nis / plan.threshold
+        if plan.gating and not ratio <= 1.0:
+            return self._gated(sensor, t_us, innovation, innovation_var, ratio)
+        y = np.array(innovation) if sign > 0 else -np.array(innovation)
+        x_new, P_new = kalman.joseph_update(x, P, y, HP, S_half, S_inv, frozen)
+        return self._accept(sensor, t_us, x_new, P_new, innovation, innovation_var, ratio)
+
+    def _accept(self, sensor: str, t_us: int, x_new: np.ndarray, P_new: np.ndarray, innovation: tuple,
+                innovation_var: tuple, ratio: float) -> FusionStatus:
+        """Keep an update's result unless it diverged; renormalise q."""
         xs = x_new.tolist()
         w, qx, qy, qz = xs[6:10]
         norm = math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
@@ -285,22 +308,19 @@ class Ekf:
                 and (self._updates % 16 or self._healthy_covariance(P_new))):
             self._divergence_reset(f"{sensor} update diverged")
             return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, False, "diverged")
-        x_new[6:10] = (w / norm, qx / norm, qy / norm, qz / norm)   # quaternion renormalisation
+        inv = 1.0 / norm
+        x_new[6:10] = (w * inv, qx * inv, qy * inv, qz * inv)   # quaternion renormalisation
         self.x, self.P = x_new, P_new
         self._last_good_x = x_new   # never modified in place afterwards
         return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, True)
 
-    def _gated(self, sensor: str, t_us: int, innovation: np.ndarray, innovation_var: np.ndarray,
-               ratio: float) -> FusionStatus:
+    def _gated(self, sensor: str, t_us: int, innovation: tuple, innovation_var: tuple, ratio: float) -> FusionStatus:
         self.rejected[sensor] += 1
         return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, False, "gate")
 
-    def _gate_fails(self, ratio: float) -> bool:
-        return self.options.gate and self.params.gate_sigma > 0 and not ratio <= 1.0
-
-    def _diverged_in_update(self, sensor: str, t_us: int, z: np.ndarray) -> FusionStatus:
+    def _diverged_in_update(self, sensor: str, t_us: int, m: int) -> FusionStatus:
         self._divergence_reset(f"{sensor} update diverged: innovation variance not positive")
-        return self._refuse(sensor, t_us, z, "diverged")
+        return self._refuse(sensor, t_us, m, "diverged")
 
     # -- integrity -----------------------------------------------------------------------------
     @staticmethod

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
-
 
 class FusionStatus(NamedTuple):
     """Outcome of one measurement update (a NamedTuple: immutable and cheap to build).
@@ -16,10 +14,10 @@ class FusionStatus(NamedTuple):
         ``gps_pos``, ``gps_vel``, ``sonar``, ``baro``, ``mag``.
     t_us : int
         Time of the measurement, µs.
-    innovation : (m,) array
-        ``z − h(x⁻)`` in the measurement's unit.
-    innovation_var : (m,) array
-        Diagonal of ``S = H P Hᵀ + R``.
+    innovation : tuple of m floats
+        ``z − h(x⁻)`` in the measurement's unit (NaN when refused before it was computed).
+    innovation_var : tuple of m floats
+        Diagonal of ``S = H P Hᵀ + R``. Tuples, not arrays, so a status is immutable throughout.
     test_ratio : float
         Normalised innovation squared divided by the gate threshold; > 1 fails the gate
         (computed with the gate off too, as a health figure).
@@ -32,8 +30,8 @@ class FusionStatus(NamedTuple):
 
     sensor: str
     t_us: int
-    innovation: np.ndarray
-    innovation_var: np.ndarray
+    innovation: tuple[float, ...]
+    innovation_var: tuple[float, ...]
     test_ratio: float
     fused: bool
     reason: str = ""

@@ -1,4 +1,7 @@
-"""One measurement model per module: ``predict(x)``, ``jacobian(x, n)`` and ``noise(params)``.
+"""One measurement model per module: ``is_linear()``, ``predict(x)``, ``jacobian(x, n)`` and ``noise(params)``.
 
-Each is the math only; when to fuse, gating and timeouts are the caller's policy.
+Each is the math only; when to fuse, gating and timeouts are the caller's policy. A linear model
+(``h(x) = H x`` with H constant) has its H computed once by the filter, and when H only selects
+states (rows ``±e_k``) the update reads P's rows instead of multiplying (estimator/kalman.py).
+Models with extra arguments (the sonar's tilt correction) take them in all four functions.
 """

@@ -26,6 +26,11 @@ def pressure_at_height(height_m: float, reference_pa: float) -> float:
     return reference_pa * (1.0 - height_m * ISA_LAPSE_K_M / ISA_T0_K) ** (1.0 / ISA_EXPONENT)
 
 
+def is_linear() -> bool:
+    """``h(x) = H x`` with a constant H (the filter then caches H)."""
+    return True
+
+
 def predict(x: np.ndarray) -> np.ndarray:
     return np.array([-x[POS_D]])
 

@@ -8,6 +8,11 @@ from estimator.params import FilterParams
 from estimator.state import POS
 
 
+def is_linear() -> bool:
+    """``h(x) = H x`` with a constant H (the filter then caches H)."""
+    return True
+
+
 def predict(x: np.ndarray) -> np.ndarray:
     return x[POS].copy()
 

@@ -19,6 +19,11 @@ def velocity_from_rmc(speed_m_s: float, course_rad: float) -> np.ndarray:
     return np.array([speed_m_s * math.cos(course_rad), speed_m_s * math.sin(course_rad)])
 
 
+def is_linear() -> bool:
+    """``h(x) = H x`` with a constant H (the filter then caches H)."""
+    return True
+
+
 def predict(x: np.ndarray) -> np.ndarray:
     return x[VEL][:2].copy()
 

@@ -24,6 +24,11 @@ def yaw_from_magnetometer(mag_frd: np.ndarray, roll_rad: float, pitch_rad: float
     return math.atan2(-my, mx) + declination_rad
 
 
+def is_linear() -> bool:
+    """No: the yaw is a nonlinear function of q."""
+    return False
+
+
 def predict(x: np.ndarray) -> np.ndarray:
     return np.array([yaw_from_quat(x[Q_W:Q_W + 4])])
 
@@ -36,6 +41,17 @@ def jacobian(x: np.ndarray, n: int) -> np.ndarray:
     H = np.zeros((1, n))
     H[0, Q_W:Q_W + 4] = (den * dnum - num * dden) / (num * num + den * den)
     return H
+
+
+def predict_and_jacobian(x: np.ndarray, n: int) -> tuple[float, np.ndarray]:
+    """``(h(x), H[0])`` from one read of x: the filter's hot path (tests hold it to the two above)."""
+    w, qx, qy, qz = x[Q_W:Q_W + 4].tolist()
+    num, den = 2 * (qx * qy + w * qz), w * w + qx * qx - qy * qy - qz * qz
+    k = 2.0 / (num * num + den * den)
+    row = np.zeros(n)
+    row[Q_W:Q_W + 4] = (k * (den * qz - num * w), k * (den * qy - num * qx), k * (den * qx + num * qy),
+                        k * (den * w + num * qz))
+    return math.atan2(num, den), row
 
 
 def noise(params: FilterParams) -> np.ndarray:

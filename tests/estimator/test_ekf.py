@@ -160,8 +160,21 @@ def test_schema_names_fit_mavlink_and_defaults_are_inside_bounds():
 def test_divergence_triggers_a_reset(model):
     ekf = started(model)
     run_rest(ekf, 0.2)
-    ekf.P[0, 0] = math.nan   # simulate numerical corruption
+    ekf.P[2, 2] = math.nan   # simulate numerical corruption where the sonar update reads
     ekf.fuse_sonar(0.7, 1)
+    assert ekf.reset_counter == 1 and "diverged" in ekf.last_reset_reason
+    assert np.isfinite(ekf.P).all() and np.isfinite(ekf.x).all()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_corruption_the_update_does_not_read_is_found_by_the_periodic_check(model):
+    ekf = started(model)
+    run_rest(ekf, 0.2)
+    ekf.P[0, 0] = math.nan   # the sonar update reads row 2 only (model thesis) or rows 2, 6–9 (bias)
+    for k in range(16):
+        ekf.fuse_sonar(0.7, k)
+        if ekf.reset_counter:
+            break
     assert ekf.reset_counter == 1 and "diverged" in ekf.last_reset_reason
     assert np.isfinite(ekf.P).all() and np.isfinite(ekf.x).all()
 

@@ -34,6 +34,37 @@ def test_H_against_central_differences(name, n, seed):
     np.testing.assert_allclose(jac(x0, n), numeric_jacobian(h, x0), rtol=1e-6, atol=1e-7)
 
 
+LINEAR = {"gps_position": (gps_position, ()), "gps_velocity": (gps_velocity, ()), "baro": (baro_height, ()),
+          "sonar": (sonar_height, (False,))}
+FAST = {"sonar": (sonar_height, (False,)), "sonar_tilt": (sonar_height, (True,)), "mag_yaw": (mag_yaw, ())}
+
+
+@pytest.mark.parametrize("name", LINEAR)
+@pytest.mark.parametrize("n", [10, 16])
+def test_linear_models_are_H_times_x_with_a_constant_H(name, n):
+    model, args = LINEAR[name]
+    assert model.is_linear(*args)
+    rng = np.random.default_rng(7)
+    H = model.jacobian(np.zeros(n), n, *args)
+    for _ in range(20):
+        x = random_state(rng, n)
+        np.testing.assert_array_equal(model.jacobian(x, n, *args), H)
+        np.testing.assert_allclose(model.predict(x, *args), H @ x, rtol=1e-14, atol=1e-14)
+    assert not mag_yaw.is_linear() and not sonar_height.is_linear(True)
+
+
+@pytest.mark.parametrize("name", FAST)
+@pytest.mark.parametrize("n", [10, 16])
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_predict_and_jacobian_is_predict_and_jacobian(name, n, seed):
+    model, args = FAST[name]
+    x = random_state(np.random.default_rng(seed), n)
+    h, row = model.predict_and_jacobian(x, n, *args)
+    assert h == pytest.approx(model.predict(x, *args)[0], rel=1e-13, abs=1e-13)
+    np.testing.assert_allclose(row, model.jacobian(x, n, *args)[0], rtol=1e-12, atol=1e-13)
+
+
 def test_hand_computed_predictions():
     x = np.zeros(16)
     x[0:3], x[3:6] = [1.0, 2.0, -0.7], [0.3, -0.4, 0.1]

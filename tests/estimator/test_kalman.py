@@ -1,0 +1,86 @@
+"""The update functions against the textbook Joseph form (I − K H) P (I − K H)ᵀ + K R Kᵀ."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from estimator import kalman
+
+
+def random_problem(seed: int, n: int, m: int):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    P = A @ A.T + 0.1 * np.eye(n)
+    P = 0.5 * (P + P.T)
+    H = rng.normal(size=(m, n))
+    R = np.diag(rng.uniform(0.1, 2.0, size=m))
+    return rng.normal(size=n), P, H, R, rng.normal(size=m)
+
+
+def textbook(x, P, H, R, y, frozen):
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    if frozen is not None:
+        K[frozen] = 0.0
+    L = np.eye(len(x)) - K @ H
+    return x + K @ y, L @ P @ L.T + K @ R @ K.T
+
+
+@pytest.mark.parametrize("frozen", [None, slice(6, 10)])
+@pytest.mark.parametrize("m", [1, 2, 3])
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_updates_equal_textbook_joseph_for_any_gain(frozen, m, seed):
+    x, P, H, R, y = random_problem(seed, 16, m)
+    x_ref, P_ref = textbook(x, P, H, R, y, frozen)
+    if m == 1:
+        hp = H[0] @ P
+        x_new, P_new = kalman.joseph_update_scalar(x, P, float(y[0]), hp, float(hp @ H[0] + R[0, 0]), frozen)
+    else:
+        HP, S = kalman.innovation_covariance(P, H, R)
+        S_inv, S_half, nis, s_diag = kalman.gain_inputs((HP @ H.T).tolist(), np.diagonal(R).tolist(), y.tolist())
+        assert nis == pytest.approx(float(y @ np.linalg.inv(S) @ y), rel=1e-9)
+        np.testing.assert_allclose(s_diag, np.diagonal(S), rtol=1e-14)
+        np.testing.assert_allclose(S_inv, np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(2 * S_half, S, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(S_half, S_half.T)   # built from one triangle
+        x_new, P_new = kalman.joseph_update(x, P, y, HP, S_half, S_inv, frozen)
+    scale = np.abs(P).max()
+    np.testing.assert_allclose(x_new, x_ref, rtol=1e-9, atol=1e-9 * np.abs(x_ref).max())
+    np.testing.assert_allclose(P_new, P_ref, rtol=1e-8, atol=1e-10 * scale)
+    np.testing.assert_array_equal(P_new, P_new.T)          # symmetric bit for bit
+    if frozen is not None:
+        np.testing.assert_array_equal(x_new[frozen], x[frozen])
+
+
+def test_selection_is_found_only_for_signed_unit_rows_of_consecutive_states():
+    H = np.zeros((3, 16))
+    H[0, 0] = H[1, 1] = H[2, 2] = 1.0
+    assert kalman.selection_of(H) == (slice(0, 3), 1.0)
+    h = np.zeros((1, 10))
+    h[0, 2] = -1.0
+    assert kalman.selection_of(h) == (slice(2, 3), -1.0)
+    for r, c, v in ((0, 4, 1.0), (1, 1, 2.0), (2, 2, -1.0)):
+        G = H.copy()
+        G[r, c] = v
+        assert kalman.selection_of(G) is None
+    swapped = H[[1, 0, 2]]
+    assert kalman.selection_of(swapped) is None
+
+
+def test_selected_rows_with_the_sign_on_the_innovation_equal_the_dense_update():
+    x, P, _, R, y = random_problem(3, 10, 1)
+    H = np.zeros((1, 10))
+    H[0, 2] = -1.0
+    s = float(P[2, 2] + R[0, 0])
+    dense = kalman.joseph_update_scalar(x, P, float(y[0]), H[0] @ P, s)
+    selected = kalman.joseph_update_scalar(x, P, -float(y[0]), P[2], s)
+    np.testing.assert_allclose(selected[0], dense[0], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(selected[1], dense[1], rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("S", [[[1.0, 2.0], [2.0, 1.0]], [[1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]],
+                               [[float("nan"), 0, 0], [0, 1.0, 0], [0, 0, 1.0]], [[0.0, 0.0], [0.0, 0.0]]])
+def test_gain_inputs_refuse_a_matrix_that_is_not_positive_definite(S):
+    assert kalman.gain_inputs(S, [0.0] * len(S), [0.0] * len(S)) is None
