@@ -28,6 +28,8 @@ from estimator.state import THESIS  # noqa: E402
 DT = 1.0 / 819.2
 GYRO = np.array([0.01, -0.02, 0.03])
 ACCEL = np.array([0.1, -0.2, -9.8])
+GPS_Z = np.array([0.3, -0.2, -0.6])
+SONAR_M = 0.71
 
 
 NOTES = """Reading the table: predict meets its goal because the filter writes only the changing
@@ -40,16 +42,28 @@ bare reference skips. At ~15–30 µs per update and ≤ 40 updates/s the update
 core; the predict at 819.2 Hz is what matters for the CPU budget."""
 
 
-def median_us(fn, calls: int, repeats: int) -> float:
+def per_call_us(fn, calls: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter() - t0) / calls * 1e6
+
+
+def compare(fn, reference, calls: int, repeats: int) -> tuple[float, float, float]:
+    """Median µs of ``fn`` and of ``reference`` and the median of their per-repeat ratios.
+
+    The two are timed alternately, repeat by repeat, so a change in the machine's load during
+    the run moves both sides of each ratio.
+    """
     for _ in range(min(calls, 2000)):
         fn()
-    runs = []
+        reference()
+    ours, theirs = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        runs.append((time.perf_counter() - t0) / calls * 1e6)
-    return statistics.median(runs)
+        theirs.append(per_call_us(reference, calls))
+        ours.append(per_call_us(fn, calls))
+    ratio = statistics.median(o / t for o, t in zip(ours, theirs, strict=True))
+    return statistics.median(ours), statistics.median(theirs), ratio
 
 
 def started(model: str) -> Ekf:
@@ -58,6 +72,16 @@ def started(model: str) -> Ekf:
     for _ in range(100):
         ekf.predict(GYRO, ACCEL, DT)
     return ekf
+
+
+def plain_updates(ekf: Ekf) -> dict:
+    """The textbook version of each of this filter's updates, from the same state."""
+    p = ekf.params
+    sonar = ref.sonar_tilt_update if ekf.options.model == "bias" else ref.sonar_update
+    return {
+        "GPS position update (3-D)": lambda x, P: ref.gps_update(x, P, GPS_Z, p.gps_xy_sigma_m, p.gps_z_sigma_m),
+        "sonar update (scalar)": lambda x, P: sonar(x, P, SONAR_M, p.sonar_sigma_m),
+    }
 
 
 def check_reference_matches() -> None:
@@ -69,15 +93,41 @@ def check_reference_matches() -> None:
     np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
     np.testing.assert_allclose(ekf.x[6:10], x_ref[6:10] / np.linalg.norm(x_ref[6:10]), atol=1e-12)
     np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-10, atol=1e-14)
-    z = np.array([0.3, -0.2, -0.6])
-    x_ref, P_ref = ref.gps_update(ekf.x, ekf.P, z, p.gps_xy_sigma_m, p.gps_z_sigma_m)
-    ekf.fuse_gps_position(z, 0)
-    np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
-    np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-9, atol=1e-14)
-    x_ref, P_ref = ref.sonar_update(ekf.x, ekf.P, 0.71, p.sonar_sigma_m)
-    ekf.fuse_sonar(0.71, 0)
-    np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
-    np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-9, atol=1e-14)
+    for model in ("thesis", "bias"):
+        check_updates_match(started(model))
+
+
+def check_updates_match(ekf: Ekf) -> None:
+    plain = plain_updates(ekf)
+    for step, fuse in (("GPS position update (3-D)", lambda: ekf.fuse_gps_position(GPS_Z, 0)),
+                       ("sonar update (scalar)", lambda: ekf.fuse_sonar(SONAR_M, 0))):
+        x_ref, P_ref = plain[step](ekf.x, ekf.P)
+        assert fuse().fused
+        np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
+        np.testing.assert_allclose(ekf.x[6:10], x_ref[6:10] / np.linalg.norm(x_ref[6:10]), atol=1e-12)
+        np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-9, atol=1e-14)
+
+
+def model_rows(model: str, plain_predict, calls: int, repeats: int) -> list[tuple]:
+    """``(model, step, filter µs, reference µs, ratio)`` for each step of one model."""
+    ekf = started(model)
+    x_start, P_start = ekf.x.copy(), ekf.P.copy()
+
+    def fresh(fn):
+        def call():
+            ekf.x, ekf.P = x_start, P_start   # every call from the same state, like the reference
+            fn()
+        return call
+
+    plain = plain_updates(ekf)
+    steps = {
+        "predict": (fresh(lambda: ekf.predict(GYRO, ACCEL, DT)), plain_predict),
+        "GPS position update (3-D)": (fresh(lambda: ekf.fuse_gps_position(GPS_Z, 0)),
+                                      lambda: plain["GPS position update (3-D)"](x_start, P_start)),
+        "sonar update (scalar)": (fresh(lambda: ekf.fuse_sonar(SONAR_M, 0)),
+                                  lambda: plain["sonar update (scalar)"](x_start, P_start)),
+    }
+    return [(model, step, *compare(fn, reference, calls, repeats)) for step, (fn, reference) in steps.items()]
 
 
 def main() -> int:
@@ -89,40 +139,19 @@ def main() -> int:
     check_reference_matches()
     n, r = args.calls, args.repeats
 
-    base = started("thesis")
-    p = base.params
+    thesis = started("thesis")
+    p = thesis.params
     Q = np.diag(process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, 0, 0, DT, THESIS))
-    x0, P0 = base.x.copy(), base.P.copy()
-    z = np.array([0.3, -0.2, -0.6])
-    reference = {
-        "predict": median_us(lambda: ref.predict(x0, P0, GYRO, ACCEL, DT, Q), n, r),
-        "GPS position update (3-D)": median_us(lambda: ref.gps_update(x0, P0, z, 3.0, 3.0), n, r),
-        "sonar update (scalar)": median_us(lambda: ref.sonar_update(x0, P0, 0.71, 0.01), n, r),
-    }
-    rows = []
-    for model in ("thesis", "bias"):
-        ekf = started(model)
-        x_start, P_start = ekf.x.copy(), ekf.P.copy()
-
-        def fresh(fn, ekf=ekf, x_start=x_start, P_start=P_start):
-            def call():
-                ekf.x, ekf.P = x_start, P_start   # every call from the same state, like the reference
-                fn()
-            return call
-
-        measured = {
-            "predict": median_us(fresh(lambda ekf=ekf: ekf.predict(GYRO, ACCEL, DT)), n, r),
-            "GPS position update (3-D)": median_us(fresh(lambda ekf=ekf: ekf.fuse_gps_position(z, 0)), n, r),
-            "sonar update (scalar)": median_us(fresh(lambda ekf=ekf: ekf.fuse_sonar(0.71, 0)), n, r),
-        }
-        for step, us in measured.items():
-            rows.append((model, step, us, reference[step], us / reference[step]))
-    assign = median_us(lambda: None, n, r)
+    x_thesis, P_thesis = thesis.x.copy(), thesis.P.copy()
+    plain_predict = lambda: ref.predict(x_thesis, P_thesis, GYRO, ACCEL, DT, Q)  # noqa: E731
+    rows = [row for model in ("thesis", "bias") for row in model_rows(model, plain_predict, n, r)]
+    loop = statistics.median(per_call_us(lambda: None, n) for _ in range(r))
 
     lines = header("Estimator speed", f"python benchmarks/estimator_speed.py --calls {n} --repeats {r}") + [
-        f"Median of {r} × {n} calls after warm-up. Filter calls include input checks, gating and the status record;",
-        f"the plain reference ({Path(ref.__file__).name}) is the bare textbook math. Loop overhead {assign:.2f} µs "
-        "is included in both.",
+        f"{r} × {n} calls of each after warm-up, the filter and its plain reference timed alternately;",
+        "µs columns are medians, the ratio is the median of the per-repeat ratios. Filter calls include input",
+        f"checks, gating and the status record; the plain reference ({Path(ref.__file__).name}) is the bare",
+        f"textbook math for the same model and state. Loop overhead {loop:.2f} µs is included in both.",
         "",
         "| model | step | filter µs | plain reference µs | ratio | goal |",
         "|---|---|---|---|---|---|",

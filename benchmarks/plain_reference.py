@@ -89,3 +89,14 @@ def sonar_update(x, P, range_m, sigma):
     H = np.zeros((1, len(x)))
     H[0, 2] = -1.0
     return update(x, P, np.array([range_m]), np.dot(H, x), H, np.array([[sigma**2]]))
+
+
+def sonar_tilt_update(x, P, range_m, sigma):
+    """Model bias's sonar: slant range ``−p_d / R₃₃(q)`` along body z, with its Jacobian."""
+    p_d = x[2]
+    w, qx, qy, qz = x[6:10]
+    r33 = w * w - qx * qx - qy * qy + qz * qz
+    H = np.zeros((1, len(x)))
+    H[0, 2] = -1.0 / r33
+    H[0, 6:10] = p_d / r33**2 * 2.0 * np.array([w, -qx, -qy, qz])
+    return update(x, P, np.array([range_m]), np.array([-p_d / r33]), H, np.array([[sigma**2]]))

@@ -15,6 +15,7 @@ accepted through a reset after the timeout.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -283,16 +284,15 @@ class Ekf:
             hs = (model.predict(x) if plan.H is None else np.dot(H, x)).tolist()
             HP, sign = np.dot(H, P), 1.0
             S_rows = np.dot(HP, H.T).tolist()
-        innovation = tuple([a - b for a, b in zip(zs, hs, strict=True)])
-        terms = kalman.gain_inputs(S_rows, plan.r_diag, innovation)
+        innovation = tuple(map(operator.sub, zs, hs))
+        terms = kalman.gain_inputs(S_rows, plan.r_diag, innovation if sign > 0 else tuple(-v for v in innovation))
         if terms is None:
             return self._diverged_in_update(sensor, t_us, m)
-        S_inv, S_half, nis, innovation_var = terms
+        G, S_half, nis, innovation_var = terms
         ratio = nis / plan.threshold
         if plan.gating and not ratio <= 1.0:
             return self._gated(sensor, t_us, innovation, innovation_var, ratio)
-        y = np.array(innovation) if sign > 0 else -np.array(innovation)
-        x_new, P_new = kalman.joseph_update(x, P, y, HP, S_half, S_inv, frozen)
+        x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
         return self._accept(sensor, t_us, x_new, P_new, innovation, innovation_var, ratio)
 
     def _accept(self, sensor: str, t_us: int, x_new: np.ndarray, P_new: np.ndarray, innovation: tuple,

@@ -46,14 +46,15 @@ def selection_of(H: np.ndarray) -> tuple[slice, float] | None:
 
 
 def gain_inputs(S_rows: list[list[float]], r_diag: list[float],
-                innovation: list[float]) -> tuple[np.ndarray, np.ndarray, float, tuple[float, ...]] | None:
-    """``(S⁻¹, ½ S, yᵀ S⁻¹ y, diag S)`` for ``S = S_rows + diag(r_diag)``, m = 2 or 3, closed form.
+                innovation: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, float, tuple[float, ...]] | None:
+    """``(G, ½ S, yᵀ S⁻¹ y, diag S)`` for ``S = S_rows + diag(r_diag)``, m = 2 or 3, closed form.
 
-    ``S_rows`` is ``H P Hᵀ`` as lists (its upper triangle is read: S comes out exactly symmetric).
+    ``G = [S⁻¹; (S⁻¹ y)ᵀ]`` is (m + 1)×m, so that one product ``G (H P)`` gives both the transposed
+    gain ``Kᵀ = S⁻¹ H P`` and the state correction ``K y = (H P)ᵀ S⁻¹ y`` (:func:`joseph_update`).
+    ``S_rows`` is ``H P Hᵀ`` as lists; its upper triangle is read, so S comes out exactly symmetric.
     Returns None unless S is positive definite (a diverged filter). Python floats and one array at
     the end: at m ≤ 3 that is several times faster than numpy's inverse and products.
     """
-    y = innovation
     if len(S_rows) == 2:
         (a, b), (_, d) = S_rows
         a, d = a + r_diag[0], d + r_diag[1]
@@ -62,10 +63,10 @@ def gain_inputs(S_rows: list[list[float]], r_diag: list[float],
             return None
         k = 1.0 / det
         i00, i01, i11 = d * k, -b * k, a * k
-        y0, y1 = y
-        nis = i00 * y0 * y0 + 2.0 * i01 * y0 * y1 + i11 * y1 * y1
-        both = np.array([i00, i01, i01, i11, 0.5 * a, 0.5 * b, 0.5 * b, 0.5 * d]).reshape(4, 2)
-        return both[:2], both[2:], nis, (a, d)
+        y0, y1 = innovation
+        u0, u1 = i00 * y0 + i01 * y1, i01 * y0 + i11 * y1
+        both = np.array([i00, i01, i01, i11, u0, u1, 0.5 * a, 0.5 * b, 0.5 * b, 0.5 * d]).reshape(5, 2)
+        return both[:3], both[3:], y0 * u0 + y1 * u1, (a, d)
     if len(S_rows) != 3:
         raise ValueError(f"closed-form gain for 2 or 3 measurements, not {len(S_rows)}")
     (a, b, c), (_, d, e), (_, _, f) = S_rows
@@ -77,30 +78,33 @@ def gain_inputs(S_rows: list[list[float]], r_diag: list[float],
     k = 1.0 / det
     c00, c01, c02 = c00 * k, c01 * k, c02 * k
     c11, c12, c22 = (a * f - c * c) * k, (b * c - a * e) * k, (a * d - b * b) * k
-    y0, y1, y2 = y
-    nis = c00 * y0 * y0 + c11 * y1 * y1 + c22 * y2 * y2 + 2.0 * (c01 * y0 * y1 + c02 * y0 * y2 + c12 * y1 * y2)
+    y0, y1, y2 = innovation
+    u0, u1, u2 = c00 * y0 + c01 * y1 + c02 * y2, c01 * y0 + c11 * y1 + c12 * y2, c02 * y0 + c12 * y1 + c22 * y2
     a2, b2, c2, d2, e2, f2 = 0.5 * a, 0.5 * b, 0.5 * c, 0.5 * d, 0.5 * e, 0.5 * f
-    both = np.array([c00, c01, c02, c01, c11, c12, c02, c12, c22, a2, b2, c2, b2, d2, e2, c2, e2, f2]).reshape(6, 3)
-    return both[:3], both[3:], nis, (a, d, f)
+    both = np.array([c00, c01, c02, c01, c11, c12, c02, c12, c22, u0, u1, u2,
+                     a2, b2, c2, b2, d2, e2, c2, e2, f2]).reshape(7, 3)
+    return both[:4], both[4:], y0 * u0 + y1 * u1 + y2 * u2, (a, d, f)
 
 
-def joseph_update(x: np.ndarray, P: np.ndarray, innovation: np.ndarray, HP: np.ndarray, S_half: np.ndarray,
-                  S_inv: np.ndarray, frozen_rows: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
+def joseph_update(x: np.ndarray, P: np.ndarray, HP: np.ndarray, G: np.ndarray, S_half: np.ndarray,
+                  frozen_rows: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Vector update; returns fresh ``(x⁺, P⁺)``, P⁺ exactly symmetric if P is.
 
     Parameters
     ----------
     x : (n,) state; P : (n, n) covariance
-    innovation : (m,) ``y = z − h(x⁻)``
-    HP : (m, n) ``H P``; S_half, S_inv : ``½ S`` and ``S⁻¹`` (m, m), from :func:`gain_inputs`
+    HP : (m, n) ``H P``
+    G, S_half : ``[S⁻¹; (S⁻¹ y)ᵀ]`` and ``½ S``, from :func:`gain_inputs` (y = z − h(x⁻))
     frozen_rows : states the update must not change (their gain rows are zeroed)
     """
     dot = np.dot                           # np.dot: ~0.2 µs less per call than @ at these sizes
-    Kt = dot(S_inv, HP)                    # Kᵀ (m×n): K = (H P)ᵀ S⁻¹ with S symmetric
+    KD = dot(G, HP)                        # [Kᵀ; (K y)ᵀ]: K = (H P)ᵀ S⁻¹ with S symmetric
     if frozen_rows is not None:
-        Kt[:, frozen_rows] = 0.0
+        KD[:, frozen_rows] = 0.0
+    m = len(S_half)
+    Kt = KD[:m]
     B = dot(Kt.T, HP - dot(S_half, Kt))    # K (H P − ½ S Kᵀ)
-    return x + dot(innovation, Kt), P - (B + B.T)
+    return x + KD[m], P - (B + B.T)
 
 
 def joseph_update_scalar(x: np.ndarray, P: np.ndarray, innovation: float, hp: np.ndarray, s: float,

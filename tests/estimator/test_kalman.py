@@ -39,13 +39,14 @@ def test_updates_equal_textbook_joseph_for_any_gain(frozen, m, seed):
         x_new, P_new = kalman.joseph_update_scalar(x, P, float(y[0]), hp, float(hp @ H[0] + R[0, 0]), frozen)
     else:
         HP, S = kalman.innovation_covariance(P, H, R)
-        S_inv, S_half, nis, s_diag = kalman.gain_inputs((HP @ H.T).tolist(), np.diagonal(R).tolist(), y.tolist())
+        G, S_half, nis, s_diag = kalman.gain_inputs((HP @ H.T).tolist(), np.diagonal(R).tolist(), tuple(y))
         assert nis == pytest.approx(float(y @ np.linalg.inv(S) @ y), rel=1e-9)
         np.testing.assert_allclose(s_diag, np.diagonal(S), rtol=1e-14)
-        np.testing.assert_allclose(S_inv, np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(G[:m], np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(G[m], np.linalg.inv(S) @ y, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(2 * S_half, S, rtol=1e-12, atol=1e-12)
         np.testing.assert_array_equal(S_half, S_half.T)   # built from one triangle
-        x_new, P_new = kalman.joseph_update(x, P, y, HP, S_half, S_inv, frozen)
+        x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
     scale = np.abs(P).max()
     np.testing.assert_allclose(x_new, x_ref, rtol=1e-9, atol=1e-9 * np.abs(x_ref).max())
     np.testing.assert_allclose(P_new, P_ref, rtol=1e-8, atol=1e-10 * scale)
