@@ -26,6 +26,7 @@ from estimator.measurements import baro_height, gps_position, gps_velocity, mag_
 from estimator.params import FilterParams, with_changes
 from estimator.predict import Propagator, process_noise_diag
 from estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
+from estimator.small_gain import gain_terms
 from estimator.state import LAYOUTS, POS, QUAT, VEL
 from estimator.status import FusionStatus, PredictStatus
 
@@ -285,7 +286,8 @@ class Ekf:
             HP, sign = np.dot(H, P), 1.0
             S_rows = np.dot(HP, H.T).tolist()
         innovation = tuple(map(operator.sub, zs, hs))
-        terms = kalman.gain_inputs(S_rows, plan.r_diag, innovation if sign > 0 else tuple(-v for v in innovation))
+        terms = gain_terms(S_rows, plan.r_diag, innovation if sign > 0 else tuple(-v for v in innovation),
+                           frozen is None)
         if terms is None:
             return self._diverged_in_update(sensor, t_us, m)
         G, S_half, nis, innovation_var = terms

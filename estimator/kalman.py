@@ -10,7 +10,10 @@ the three correction terms are exactly ``B + Bᵀ``, so
 
 costs one n×n product and is symmetric bit for bit (``B_ij + B_ji`` and ``B_ji + B_ij`` are the same
 IEEE sum) whenever P⁻ is: the symmetrisation is built in, no separate ``½(P + Pᵀ)`` pass is needed.
-benchmarks/estimator_speed.py compares it with the textbook evaluation.
+When no gain row is frozen the three terms are a symmetric product of one factor (rank 1 for a
+scalar, see :func:`joseph_update_scalar`; rank m for a vector, see estimator/small_gain.py),
+still Joseph's expression for the gain as computed. benchmarks/estimator_speed.py compares these
+with the textbook evaluation; tests/estimator/test_kalman.py holds them to it.
 """
 
 from __future__ import annotations
@@ -45,48 +48,7 @@ def selection_of(H: np.ndarray) -> tuple[slice, float] | None:
     return slice(int(cols[0]), int(cols[-1]) + 1), sign
 
 
-def gain_inputs(S_rows: list[list[float]], r_diag: list[float],
-                innovation: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, float, tuple[float, ...]] | None:
-    """``(G, ½ S, yᵀ S⁻¹ y, diag S)`` for ``S = S_rows + diag(r_diag)``, m = 2 or 3, closed form.
-
-    ``G = [S⁻¹; (S⁻¹ y)ᵀ]`` is (m + 1)×m, so that one product ``G (H P)`` gives both the transposed
-    gain ``Kᵀ = S⁻¹ H P`` and the state correction ``K y = (H P)ᵀ S⁻¹ y`` (:func:`joseph_update`).
-    ``S_rows`` is ``H P Hᵀ`` as lists; its upper triangle is read, so S comes out exactly symmetric.
-    Returns None unless S is positive definite (a diverged filter). Python floats and one array at
-    the end: at m ≤ 3 that is several times faster than numpy's inverse and products.
-    """
-    if len(S_rows) == 2:
-        (a, b), (_, d) = S_rows
-        a, d = a + r_diag[0], d + r_diag[1]
-        det = a * d - b * b
-        if not (a > 0.0 and 0.0 < det < math.inf):
-            return None
-        k = 1.0 / det
-        i00, i01, i11 = d * k, -b * k, a * k
-        y0, y1 = innovation
-        u0, u1 = i00 * y0 + i01 * y1, i01 * y0 + i11 * y1
-        both = np.array([i00, i01, i01, i11, u0, u1, 0.5 * a, 0.5 * b, 0.5 * b, 0.5 * d]).reshape(5, 2)
-        return both[:3], both[3:], y0 * u0 + y1 * u1, (a, d)
-    if len(S_rows) != 3:
-        raise ValueError(f"closed-form gain for 2 or 3 measurements, not {len(S_rows)}")
-    (a, b, c), (_, d, e), (_, _, f) = S_rows
-    a, d, f = a + r_diag[0], d + r_diag[1], f + r_diag[2]
-    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-    det = a * c00 + b * c01 + c * c02
-    if not (a > 0.0 and a * d - b * b > 0.0 and 0.0 < det < math.inf):   # Sylvester's criterion
-        return None
-    k = 1.0 / det
-    c00, c01, c02 = c00 * k, c01 * k, c02 * k
-    c11, c12, c22 = (a * f - c * c) * k, (b * c - a * e) * k, (a * d - b * b) * k
-    y0, y1, y2 = innovation
-    u0, u1, u2 = c00 * y0 + c01 * y1 + c02 * y2, c01 * y0 + c11 * y1 + c12 * y2, c02 * y0 + c12 * y1 + c22 * y2
-    a2, b2, c2, d2, e2, f2 = 0.5 * a, 0.5 * b, 0.5 * c, 0.5 * d, 0.5 * e, 0.5 * f
-    both = np.array([c00, c01, c02, c01, c11, c12, c02, c12, c22, u0, u1, u2,
-                     a2, b2, c2, b2, d2, e2, c2, e2, f2]).reshape(7, 3)
-    return both[:4], both[4:], y0 * u0 + y1 * u1 + y2 * u2, (a, d, f)
-
-
-def joseph_update(x: np.ndarray, P: np.ndarray, HP: np.ndarray, G: np.ndarray, S_half: np.ndarray,
+def joseph_update(x: np.ndarray, P: np.ndarray, HP: np.ndarray, G: np.ndarray, S_half: np.ndarray | None,
                   frozen_rows: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Vector update; returns fresh ``(x⁺, P⁺)``, P⁺ exactly symmetric if P is.
 
@@ -94,27 +56,43 @@ def joseph_update(x: np.ndarray, P: np.ndarray, HP: np.ndarray, G: np.ndarray, S
     ----------
     x : (n,) state; P : (n, n) covariance
     HP : (m, n) ``H P``
-    G, S_half : ``[S⁻¹; (S⁻¹ y)ᵀ]`` and ``½ S``, from :func:`gain_inputs` (y = z − h(x⁻))
-    frozen_rows : states the update must not change (their gain rows are zeroed)
+    G, S_half : from :func:`estimator.small_gain.gain_terms` (``y = z − h(x⁻)``): with every state
+        free, ``G = [Lᵀ; (S⁻¹y)ᵀ]`` and S_half None, so ``P⁺ = P − Fᵀ F`` with ``F = Lᵀ H P``
+        (Joseph's form, see small_gain); otherwise ``G = [S⁻¹; (S⁻¹y)ᵀ]`` and ``½ S``
+    frozen_rows : states the update must not change (their gain rows are zeroed); needs S_half
     """
     dot = np.dot                           # np.dot: ~0.2 µs less per call than @ at these sizes
-    KD = dot(G, HP)                        # [Kᵀ; (K y)ᵀ]: K = (H P)ᵀ S⁻¹ with S symmetric
+    m = HP.shape[0]
+    FD = dot(G, HP)                        # [Lᵀ H P; (K y)ᵀ] or [Kᵀ; (K y)ᵀ]: K = (H P)ᵀ S⁻¹
+    if S_half is None:
+        if frozen_rows is not None:
+            raise ValueError("frozen gain rows need the general form (gain terms with free=False)")
+        F = FD[:m]
+        return x + FD[m], P - dot(F.T, F)  # F.T with F: one symmetric (syrk) product
     if frozen_rows is not None:
-        KD[:, frozen_rows] = 0.0
-    m = len(S_half)
-    Kt = KD[:m]
+        FD[:, frozen_rows] = 0.0
+    Kt = FD[:m]
     B = dot(Kt.T, HP - dot(S_half, Kt))    # K (H P − ½ S Kᵀ)
-    return x + KD[m], P - (B + B.T)
+    return x + FD[m], P - (B + B.T)
 
 
 def joseph_update_scalar(x: np.ndarray, P: np.ndarray, innovation: float, hp: np.ndarray, s: float,
                          frozen_rows: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Scalar update with ``hp = H P`` as an (n,) vector and ``s = H P Hᵀ + R`` as a float.
 
-    ``B = K (hp − ½ s K)ᵀ`` as one outer product; P⁺ = P − (B + Bᵀ) as in the module docstring.
+    With every state free the gain is ``K = c·hp`` (c = 1/s as computed), and Joseph's three
+    terms collapse to one: ``K hpᵀ + hp Kᵀ − s K Kᵀ = β hp hpᵀ`` with ``β = c (2 − s c)``. β is
+    Joseph's own coefficient, not 1/s: an error δ in c changes it only by ``−s δ²`` (second
+    order) and β ≤ 1/s for every c, so P⁺ stays positive semi-definite whatever the gain's
+    rounding. Written as ``P − g gᵀ`` with ``g = √β · hp`` it is symmetric bit for bit
+    (``g_i g_j = g_j g_i``). With frozen rows the gain is not a multiple of hp and the general
+    ``P − (B + Bᵀ)``, ``B = K (hp − ½ s K)ᵀ`` of the module docstring is used.
     """
-    K = hp * (1.0 / s)
-    if frozen_rows is not None:
-        K[frozen_rows] = 0.0
+    c = 1.0 / s
+    if frozen_rows is None:
+        g = hp * math.sqrt(c * (2.0 - s * c))
+        return x + hp * (c * innovation), P - np.dot(g[:, None], g[None, :])
+    K = hp * c
+    K[frozen_rows] = 0.0
     B = np.dot(K[:, None], (hp - K * (0.5 * s))[None, :])
     return x + K * innovation, P - (B + B.T)

@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from estimator import kalman
+from estimator.small_gain import gain_terms
 
 
 def random_problem(seed: int, n: int, m: int):
@@ -39,13 +40,17 @@ def test_updates_equal_textbook_joseph_for_any_gain(frozen, m, seed):
         x_new, P_new = kalman.joseph_update_scalar(x, P, float(y[0]), hp, float(hp @ H[0] + R[0, 0]), frozen)
     else:
         HP, S = kalman.innovation_covariance(P, H, R)
-        G, S_half, nis, s_diag = kalman.gain_inputs((HP @ H.T).tolist(), np.diagonal(R).tolist(), tuple(y))
+        G, S_half, nis, s_diag = gain_terms((HP @ H.T).tolist(), np.diagonal(R).tolist(), tuple(y), frozen is None)
         assert nis == pytest.approx(float(y @ np.linalg.inv(S) @ y), rel=1e-9)
         np.testing.assert_allclose(s_diag, np.diagonal(S), rtol=1e-14)
-        np.testing.assert_allclose(G[:m], np.linalg.inv(S), rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(G[m], np.linalg.inv(S) @ y, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(2 * S_half, S, rtol=1e-12, atol=1e-12)
-        np.testing.assert_array_equal(S_half, S_half.T)   # built from one triangle
+        if frozen is None:   # G[:m] = Lᵀ with L Lᵀ = Joseph's kernel, equal to S⁻¹ up to rounding
+            np.testing.assert_allclose(G[:m].T @ G[:m], np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+            assert S_half is None
+        else:
+            np.testing.assert_allclose(G[:m], np.linalg.inv(S), rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(2 * S_half, S, rtol=1e-12, atol=1e-12)
+            np.testing.assert_array_equal(S_half, S_half.T)   # built from one triangle
         x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
     scale = np.abs(P).max()
     np.testing.assert_allclose(x_new, x_ref, rtol=1e-9, atol=1e-9 * np.abs(x_ref).max())
@@ -83,5 +88,6 @@ def test_selected_rows_with_the_sign_on_the_innovation_equal_the_dense_update():
 
 @pytest.mark.parametrize("S", [[[1.0, 2.0], [2.0, 1.0]], [[1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]],
                                [[float("nan"), 0, 0], [0, 1.0, 0], [0, 0, 1.0]], [[0.0, 0.0], [0.0, 0.0]]])
-def test_gain_inputs_refuse_a_matrix_that_is_not_positive_definite(S):
-    assert kalman.gain_inputs(S, [0.0] * len(S), [0.0] * len(S)) is None
+def test_gain_terms_refuse_a_matrix_that_is_not_positive_definite(S):
+    for free in (True, False):
+        assert gain_terms(S, [0.0] * len(S), (0.0,) * len(S), free) is None
