@@ -23,7 +23,7 @@ from report import emit, header  # noqa: E402
 
 from estimator.ekf import Ekf, EkfOptions  # noqa: E402
 from estimator.predict import process_noise_diag  # noqa: E402
-from estimator.state import THESIS  # noqa: E402
+from estimator.state import QUAT, THESIS  # noqa: E402
 
 DT = 1.0 / 819.2
 GYRO = np.array([0.01, -0.02, 0.03])
@@ -34,12 +34,18 @@ SONAR_M = 0.71
 
 NOTES = """Reading the table: predict meets its goal because the filter writes only the changing
 entries of one augmented matrix `[A W]` and does a single `M diag(P, Q) Mᵀ` product, where the
-reference builds A, W and Q afresh and multiplies four times. The updates do not meet the 0.5× goal:
-both sides are a dozen small numpy calls of similar cost, and the filter's call also checks its
-input, gates the innovation (chi-square), keeps the Joseph form for any gain (the thesis's frozen
-quaternion rows), renormalises q, watches for divergence and builds a status record — work the
-bare reference skips. At ~15–30 µs per update and ≤ 40 updates/s the updates cost < 0.1 % of a
-core; the predict at 819.2 Hz is what matters for the CPU budget."""
+reference builds A, W and Q afresh and multiplies four times. The updates meet theirs by doing the
+same Joseph-form algebra in fewer numpy calls (each costs ~0.3–0.8 µs here, whatever the size):
+H P is a slice of P's rows for the linear models, S⁻¹, the chi-square test and the factor of
+Joseph's kernel `2X − XSX` are a few dozen Python float operations (estimator/small_gain.py), and
+the covariance correction is one symmetric product (`g gᵀ` for a scalar, `Fᵀ F` for a vector), so
+no separate symmetrisation pass is needed. The filter's call still checks its input, gates,
+renormalises q, watches for divergence and builds the status record. Rows "thesis, q frozen" are
+the thesis's §4.4.1 option (position/velocity updates leave q alone): the gain is then not of the
+symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are shown for completeness
+(the goal is stated for the two models' updates). Model bias's rows are compared with the plain
+16-state update on the same state (its sonar update is tilt-corrected, so its reference is too);
+its predict is compared with the thesis reference, for scale only."""
 
 
 def per_call_us(fn, calls: int) -> float:
@@ -66,8 +72,15 @@ def compare(fn, reference, calls: int, repeats: int) -> tuple[float, float, floa
     return statistics.median(ours), statistics.median(theirs), ratio
 
 
-def started(model: str) -> Ekf:
-    ekf = Ekf(EkfOptions(model=model, gate=False))
+CONFIGS = {   # row label: filter options
+    "thesis": EkfOptions(model="thesis", gate=False),
+    "bias": EkfOptions(model="bias", gate=False),
+    "thesis, q frozen": EkfOptions(model="thesis", gate=False, update_attitude=False),   # the §4.4.1 option
+}
+
+
+def started(config: str) -> Ekf:
+    ekf = Ekf(CONFIGS[config])
     ekf.initialize([0.0, 0.0, -0.7], [0.0, 0.0, 0.0], [0.9, 0.1, -0.2, 0.3])
     for _ in range(100):
         ekf.predict(GYRO, ACCEL, DT)
@@ -77,10 +90,17 @@ def started(model: str) -> Ekf:
 def plain_updates(ekf: Ekf) -> dict:
     """The textbook version of each of this filter's updates, from the same state."""
     p = ekf.params
-    sonar = ref.sonar_tilt_update if ekf.options.model == "bias" else ref.sonar_update
+    frozen = None if ekf.options.update_attitude else QUAT
+    if ekf.options.model == "bias":
+        def sonar(x, P):
+            return ref.sonar_tilt_update(x, P, SONAR_M, p.sonar_sigma_m)
+    else:
+        def sonar(x, P):
+            return ref.sonar_update(x, P, SONAR_M, p.sonar_sigma_m, frozen)
     return {
-        "GPS position update (3-D)": lambda x, P: ref.gps_update(x, P, GPS_Z, p.gps_xy_sigma_m, p.gps_z_sigma_m),
-        "sonar update (scalar)": lambda x, P: sonar(x, P, SONAR_M, p.sonar_sigma_m),
+        "GPS position update (3-D)": lambda x, P: ref.gps_update(x, P, GPS_Z, p.gps_xy_sigma_m, p.gps_z_sigma_m,
+                                                                 frozen),
+        "sonar update (scalar)": sonar,
     }
 
 
@@ -93,8 +113,8 @@ def check_reference_matches() -> None:
     np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
     np.testing.assert_allclose(ekf.x[6:10], x_ref[6:10] / np.linalg.norm(x_ref[6:10]), atol=1e-12)
     np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-10, atol=1e-14)
-    for model in ("thesis", "bias"):
-        check_updates_match(started(model))
+    for config in CONFIGS:
+        check_updates_match(started(config))
 
 
 def check_updates_match(ekf: Ekf) -> None:
@@ -109,7 +129,7 @@ def check_updates_match(ekf: Ekf) -> None:
 
 
 def model_rows(model: str, plain_predict, calls: int, repeats: int) -> list[tuple]:
-    """``(model, step, filter µs, reference µs, ratio)`` for each step of one model."""
+    """``(model, step, filter µs, reference µs, ratio)`` for each step of one configuration."""
     ekf = started(model)
     x_start, P_start = ekf.x.copy(), ekf.P.copy()
 
@@ -144,7 +164,7 @@ def main() -> int:
     Q = np.diag(process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, 0, 0, DT, THESIS))
     x_thesis, P_thesis = thesis.x.copy(), thesis.P.copy()
     plain_predict = lambda: ref.predict(x_thesis, P_thesis, GYRO, ACCEL, DT, Q)  # noqa: E731
-    rows = [row for model in ("thesis", "bias") for row in model_rows(model, plain_predict, n, r)]
+    rows = [row for config in CONFIGS for row in model_rows(config, plain_predict, n, r)]
     loop = statistics.median(per_call_us(lambda: None, n) for _ in range(r))
 
     lines = header("Estimator speed", f"python benchmarks/estimator_speed.py --calls {n} --repeats {r}") + [
@@ -157,9 +177,10 @@ def main() -> int:
         "|---|---|---|---|---|---|",
     ]
     for model, step, us, ref_us, ratio in rows:
-        if step == "predict" and model == "bias":
+        if step == "predict" and model != "thesis":
             # the goal is the thesis predict's; model bias has 16 states against the 10-state reference
-            lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | (16 states; no goal) |")
+            note = "(16 states; no goal)" if model == "bias" else "(same as thesis)"
+            lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | {note} |")
             continue
         goal = 0.25 if step == "predict" else 0.5
         verdict = "met" if ratio <= goal else "missed"

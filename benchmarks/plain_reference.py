@@ -69,26 +69,28 @@ def predict(x, P, gyro, accel, dt, Q):
     return x_new, 0.5 * (P_new + P_new.T)
 
 
-def update(x, P, z, h, H, R):
-    """Textbook EKF update with the Joseph-form covariance."""
+def update(x, P, z, h, H, R, frozen=None):
+    """Textbook EKF update with the Joseph-form covariance; ``frozen`` states get no gain."""
     S = np.dot(np.dot(H, P), H.T) + R
     K = np.dot(np.dot(P, H.T), np.linalg.inv(S))
+    if frozen is not None:
+        K[frozen] = 0.0
     x_new = x + np.dot(K, z - h)
     L = np.eye(len(x)) - np.dot(K, H)
     P_new = np.dot(np.dot(L, P), L.T) + np.dot(np.dot(K, R), K.T)
     return x_new, 0.5 * (P_new + P_new.T)
 
 
-def gps_update(x, P, z, sigma_xy, sigma_z):
+def gps_update(x, P, z, sigma_xy, sigma_z, frozen=None):
     H = np.hstack([np.eye(3), np.zeros((3, len(x) - 3))])
     R = np.diag([sigma_xy**2, sigma_xy**2, sigma_z**2])
-    return update(x, P, z, np.dot(H, x), H, R)
+    return update(x, P, z, np.dot(H, x), H, R, frozen)
 
 
-def sonar_update(x, P, range_m, sigma):
+def sonar_update(x, P, range_m, sigma, frozen=None):
     H = np.zeros((1, len(x)))
     H[0, 2] = -1.0
-    return update(x, P, np.array([range_m]), np.dot(H, x), H, np.array([[sigma**2]]))
+    return update(x, P, np.array([range_m]), np.dot(H, x), H, np.array([[sigma**2]]), frozen)
 
 
 def sonar_tilt_update(x, P, range_m, sigma):

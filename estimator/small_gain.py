@@ -57,8 +57,8 @@ def _terms2(S_rows, r_diag, y, free):
     u0, u1 = x00 * y0 + x01 * y1, x01 * y0 + x11 * y1
     nis = y0 * u0 + y1 * u1
     if not free:
-        G = np.array([x00, x01, x01, x11, u0, u1]).reshape(3, 2)
-        return G, np.array([[0.5 * a, 0.5 * b], [0.5 * b, 0.5 * d]]), nis, (a, d)
+        both = np.array([x00, x01, x01, x11, u0, u1, a, b, b, d]).reshape(5, 2)
+        return both[:3], both[3:] * 0.5, nis, (a, d)
     t00, t01 = a * x00 + b * x01, a * x01 + b * x11          # T = S X
     t10, t11 = b * x00 + d * x01, b * x01 + d * x11
     m00 = 2.0 * x00 - (x00 * t00 + x01 * t10)               # M = 2X − X T
@@ -90,9 +90,9 @@ def _terms3(S_rows, r_diag, y, free):
     u2 = x02 * y0 + x12 * y1 + x22 * y2
     nis = y0 * u0 + y1 * u1 + y2 * u2
     if not free:
-        G = np.array([x00, x01, x02, x01, x11, x12, x02, x12, x22, u0, u1, u2]).reshape(4, 3)
-        S_half = np.array([[a, b, c], [b, d, e], [c, e, f]]) * 0.5
-        return G, S_half, nis, (a, d, f)
+        both = np.array([x00, x01, x02, x01, x11, x12, x02, x12, x22, u0, u1, u2, a, b, c, b, d, e, c, e, f])
+        both = both.reshape(7, 3)
+        return both[:4], both[4:] * 0.5, nis, (a, d, f)
     t00, t01, t02 = a * x00 + b * x01 + c * x02, a * x01 + b * x11 + c * x12, a * x02 + b * x12 + c * x22
     t10, t11, t12 = b * x00 + d * x01 + e * x02, b * x01 + d * x11 + e * x12, b * x02 + d * x12 + e * x22
     t20, t21, t22 = c * x00 + e * x01 + f * x02, c * x01 + e * x11 + f * x12, c * x02 + e * x12 + f * x22
