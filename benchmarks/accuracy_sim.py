@@ -125,8 +125,12 @@ def sonar_samples(truth: TruthArrays, rng: np.random.Generator, e: SonarErrors):
     return out
 
 
-def run_once(name: str, seed: int, model: str, params: FilterParams, update_attitude: bool, gate: bool) -> dict:
-    """One simulated run; returns errors (RMS, max) and NEES per group."""
+def run_once(name: str, seed: int, model: str, params: FilterParams, update_attitude: bool, gate: bool,
+             delay_compensation: bool | None = None) -> dict:
+    """One simulated run; returns errors (RMS, max) and NEES per group.
+
+    ``delay_compensation`` None: as ``mavnav`` configures it (on for model bias, off for thesis).
+    """
     truth = truth_arrays(name)
     field, declination = earth()
     rng = np.random.default_rng(seed)
@@ -135,7 +139,8 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), GpsErrors(), origin)
     ranges = sonar_samples(truth, np.random.default_rng(rng.integers(2**63)), SonarErrors())
     ekf = Ekf(EkfOptions(model=model, gate=gate, update_attitude=update_attitude), params)
-    pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination))
+    compensate = model == "bias" if delay_compensation is None else delay_compensation
+    pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate))
     gi = si = 0
     rows = []
     every = round(RATE_HZ / 10)

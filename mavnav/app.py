@@ -48,7 +48,9 @@ def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
     return Pipeline(ekf, PipelineOptions(declination_rad=math.radians(e.declination_deg), mag_rate_hz=e.mag_rate_hz,
                                          baro_rate_hz=e.baro_rate_hz, origin=origin,
                                          imu_period_s=1.0 / config.imu.sample_rate_hz,
-                                         declination_fn=declination_fn if e.declination_from_wmm else None))
+                                         declination_fn=declination_fn if e.declination_from_wmm else None,
+                                         gps_delay_compensation=e.gps_delay_compensation and e.model == "bias",
+                                         gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms)))
 
 
 def build_codec(config: Config) -> Codec:

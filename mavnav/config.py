@@ -80,6 +80,8 @@ class EstimatorConfig:
     declination_from_wmm: bool = setting(False, doc="take the declination from the WMM at the first fix instead")
     mag_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
     baro_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
+    gps_delay_compensation: bool = setting(True, doc="model bias: fuse each fix against the state at its valid "
+                                                     "time (gps.latency_ms before arrival); thesis: always off")
     origin: OriginConfig | None = None
 
 

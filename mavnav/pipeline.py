@@ -15,8 +15,9 @@ Policy (the thesis's, extended for model ``bias``):
 - Invalid sonar samples and GPS fixes without a fix never reach the filter, nor does a sonar
   reading farther than 0.5 m from both of the two before it (a spike; a real step is fused from
   its second reading on).
-- GPS latency: fixes are fused when they arrive (the thesis's choice); their validity stamp is
-  kept in the record for later delayed fusion.
+- GPS latency: with ``gps_delay_compensation`` (model ``bias``) each fix is fused against the
+  filter's state at its valid time (mavnav/state_history.py); otherwise it is fused as it arrives
+  (the thesis's choice). The history restarts whenever the filter resets.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from estimator.geodesy import GeoOrigin, geodetic_to_ned
 from estimator.measurements.baro_height import height_above_reference
 from estimator.measurements.gps_velocity import velocity_from_rmc
 from estimator.status import FusionStatus
+from mavnav.state_history import StateHistory
 
 SONAR_FRESH_US = 500_000
 SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
@@ -49,6 +51,8 @@ class PipelineOptions:
     origin: GeoOrigin | None = None
     imu_period_s: float = 1.0 / 819.2
     declination_fn: object = None   # (lat_deg, lon_deg, alt_m) -> rad, e.g. the WMM at the first fix
+    gps_delay_compensation: bool = False   # fuse fixes against the state at their valid time
+    gps_history_s: float = 1.0             # how far back that state is kept (≥ the GPS latency)
 
 
 @dataclass
@@ -85,6 +89,8 @@ class Pipeline:
         self._next_baro_us = 0
         self._ref_pressure_pa: float | None = None
         self._start_height_m = 0.0
+        self._history = StateHistory(round(options.gps_history_s * 1e6))
+        self._resets_seen = 0
 
     @property
     def initialized(self) -> bool:
@@ -138,7 +144,19 @@ class Pipeline:
             dt = period
         if not self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok:
             self.stats.predict_rejected += 1
+        if not self.options.gps_delay_compensation:
+            self._fuse_pending(sample)
+            return
+        ekf = self.ekf
+        if ekf.reset_counter != self._resets_seen:   # a reset jumped the state: the past no longer matches
+            self._resets_seen = ekf.reset_counter
+            self._history.clear()
+        x_predicted = ekf.x
+        predicted = x_predicted[0:6].tolist()
+        self._history.after_predict(sample.t_us, predicted)
         self._fuse_pending(sample)
+        if ekf.x is not x_predicted:                  # something was fused (every update makes a new x)
+            self._history.after_fusion(predicted, ekf.x[0:6].tolist())
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
@@ -196,9 +214,14 @@ class Pipeline:
         ekf = self.ekf
         for fix in self._gps:
             pos = geodetic_to_ned(self.origin, fix.lat_deg, fix.lon_deg, fix.height_m)
+            shift = self._history.shift_since(fix.t_us) if self.options.gps_delay_compensation else None
+            if shift:
+                pos = pos + shift[0:3]
             self._report(ekf.fuse_gps_position(pos, fix.t_us))
             if self.options.use_gps_velocity and ekf.layout.has_bias and fix.speed_m_s is not None:
                 vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
+                if shift:
+                    vel = vel + shift[3:5]
                 self._report(ekf.fuse_gps_velocity(vel, fix.t_us))
         self._gps.clear()
         for r in self._sonar:
