@@ -230,3 +230,26 @@ def test_initialise_refuses_a_non_finite_state():
         with pytest.raises(ValueError, match="refusing"):
             ekf.initialize(*bad)
     assert not ekf.initialized
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("update_attitude", [True, False])
+def test_selected_rows_and_dense_H_give_the_same_update(model, update_attitude):
+    """The slice-of-P path for selection models equals the general dense-H path it replaces."""
+    results = []
+    for dense in (False, True):
+        ekf = started(model, update_attitude=update_attitude)
+        run_rest(ekf, 0.3)
+        ekf.fuse_gps_position(np.array([0.4, -0.3, -0.6]), 1)   # builds the plans
+        ekf.fuse_baro(0.65, 1)
+        if dense:
+            ekf._plans = {k: p._replace(selection=None) for k, p in ekf._plans.items()}
+        statuses = [ekf.fuse_gps_position(np.array([0.5, -0.2, -0.8]), 2), ekf.fuse_baro(0.75, 2)]
+        if model == "bias":
+            statuses.append(ekf.fuse_gps_velocity(np.array([0.1, -0.1]), 2))
+        assert all(s.fused for s in statuses)
+        results.append((ekf.x.copy(), ekf.P.copy(), [s.innovation for s in statuses]))
+    (x_sel, P_sel, inn_sel), (x_dense, P_dense, inn_dense) = results
+    np.testing.assert_allclose(x_sel, x_dense, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(P_sel, P_dense, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(np.concatenate(inn_sel), np.concatenate(inn_dense), rtol=1e-12, atol=1e-12)
