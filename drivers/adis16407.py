@@ -98,16 +98,37 @@ def register_value(reg: Register, word: int) -> float:
     return raw * reg.scale + reg.offset
 
 
-def alarm_flag(words: Sequence[int], regs: Sequence[Register]) -> bool:
+@functools.lru_cache(maxsize=4)
+def _decode_table(gyro_range_dps: int) -> tuple[tuple[tuple[int, int, int, float, float], ...], tuple[int, ...]]:
+    """:func:`register_value` as data for each output register — (mask, sign bit or 0, 2^bits,
+    scale, offset) — and the indices of the words that carry ND/EA flags."""
+    regs = output_registers(gyro_range_dps)
+    table = tuple(((1 << r.bits) - 1, 1 << (r.bits - 1) if r.signed else 0, 1 << r.bits, r.scale, r.offset)
+                  for r in regs)
+    return table, tuple(i for i, r in enumerate(regs) if r.flags)
+
+
+def alarm_flag(words: Sequence[int], gyro_range_dps: int) -> bool:
     """EA set in any output word that carries flags."""
-    return any(w & EA_BIT for r, w in zip(regs, words, strict=True) if r.flags)
+    bits = 0
+    for i in _decode_table(gyro_range_dps)[1]:
+        bits |= words[i]
+    return bool(bits & EA_BIT)
 
 
 def decode(words: Sequence[int], t_us: int, gyro_range_dps: int, diag_stat: int = 0) -> ImuSample:
-    """Pure decode of the output words (in :func:`output_registers` order) into a sample."""
-    regs = output_registers(gyro_range_dps)
-    v = [register_value(r, w) for r, w in zip(regs, words, strict=True)]
-    alarm = alarm_flag(words, regs)
+    """Pure decode of the output words (in :func:`output_registers` order) into a sample.
+
+    Same arithmetic as :func:`register_value` for each word, from a precomputed table (this runs
+    819.2 times a second; tests/drivers holds the two equal).
+    """
+    v = []
+    for w, (mask, sign, span, scale, offset) in zip(words, _decode_table(gyro_range_dps)[0], strict=True):
+        raw = w & mask
+        if raw & sign:
+            raw -= span
+        v.append(raw * scale + offset)
+    alarm = alarm_flag(words, gyro_range_dps)
     return ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), v[9] + v[10], v[11],
                      v[12], alarm, diag_stat if alarm else 0)
 
@@ -200,7 +221,7 @@ class Adis16407:
             self.stats.repeated += 1
             return None
         diag = 0
-        if alarm_flag(words, self._registers):
+        if alarm_flag(words, self.gyro_range_dps):
             diag = self.read_register(DIAG_STAT)
             self.stats.alarms += 1
         self._account(t_us)

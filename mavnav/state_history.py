@@ -21,45 +21,53 @@ from bisect import bisect_left
 
 
 class StateHistory:
-    """``s = x − C`` for ``x = [p_n, p_e, p_d, v_n, v_e, v_d]`` after each predict, for ``span_us``."""
+    """``x = [p_n, p_e, p_d, v_n, v_e, v_d]`` after each predict, with the correction sum C of the time.
+
+    Entries keep ``x`` and a reference to the C then in force (a tuple shared until the next
+    fusion), so storing one costs three list appends; ``s = x − C`` is formed only when asked.
+    """
 
     def __init__(self, span_us: int) -> None:
         self.span_us = span_us
         self._t: list[int] = []
-        self._pv: list[list[float]] = []
-        self._correction = [0.0] * 6
+        self._x: list[list[float]] = []
+        self._c: list[tuple[float, ...]] = []
+        self._correction: tuple[float, ...] = (0.0,) * 6
 
     def after_predict(self, t_us: int, pos_vel: list[float]) -> None:
         """Store the predicted state of the IMU sample at ``t_us``."""
-        self._t.append(t_us)
-        self._pv.append([a - c for a, c in zip(pos_vel, self._correction, strict=True)])
-        if len(self._t) > 64 and self._t[0] < t_us - 2 * self.span_us:   # trim in blocks: amortised O(1)
-            keep = bisect_left(self._t, t_us - self.span_us)
-            del self._t[:keep], self._pv[:keep]
+        t = self._t
+        t.append(t_us)
+        self._x.append(pos_vel)
+        self._c.append(self._correction)
+        if len(t) > 64 and t[0] < t_us - 2 * self.span_us:   # trim in blocks: amortised O(1)
+            keep = bisect_left(t, t_us - self.span_us)
+            del t[:keep], self._x[:keep], self._c[:keep]
 
     def after_fusion(self, predicted: list[float], fused: list[float]) -> None:
         """Book what the fusions of one IMU sample changed (``fused − predicted``) as a correction."""
-        self._correction = [c + b - a for c, a, b in zip(self._correction, predicted, fused, strict=True)]
+        self._correction = tuple(c + b - a for c, a, b in zip(self._correction, predicted, fused, strict=True))
 
     def clear(self) -> None:
         """Forget everything (after a filter reset the old states are not the same trajectory)."""
         self._t.clear()
-        self._pv.clear()
+        self._x.clear()
+        self._c.clear()
 
-    def at(self, t_us: int) -> list[float] | None:
-        """The stored state nearest to ``t_us``; None if ``t_us`` is outside what is kept."""
+    def _index(self, t_us: int) -> int | None:
+        """Index of the stored sample nearest to ``t_us``; None if ``t_us`` is outside what is kept."""
         t = self._t
         if not t or not t[0] <= t_us <= t[-1]:
             return None
         i = bisect_left(t, t_us)
         if i > 0 and t_us - t[i - 1] < t[i] - t_us:
             i -= 1
-        return self._pv[i]
+        return i
 
     def shift_since(self, t_us: int) -> list[float]:
         """``s_now − s_then``: what prediction alone moved p and v since ``t_us`` (zeros if not covered)."""
-        then = self.at(t_us)
-        if then is None:
+        i = self._index(t_us)
+        if i is None:
             return [0.0] * 6
-        now = self._pv[-1]
-        return [a - b for a, b in zip(now, then, strict=True)]
+        x_now, c_now, x_then, c_then = self._x[-1], self._c[-1], self._x[i], self._c[i]
+        return [(a - c) - (b - d) for a, c, b, d in zip(x_now, c_now, x_then, c_then, strict=True)]

@@ -1,6 +1,8 @@
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers import adis16407 as chip
 from drivers.adis16407 import Adis16407, ImuError, decode, register_value, write_frames
@@ -127,3 +129,14 @@ def test_the_fake_is_strict():
     fake.transfer16(0xC280)                      # soft reset
     with pytest.raises(BusProtocolError, match="reset"):
         fake.transfer16(0x5600)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(0, 0xFFFF), min_size=13, max_size=13), st.sampled_from([75, 150, 300]))
+def test_decode_table_is_register_value_word_by_word(words, gyro_range):
+    regs = chip.output_registers(gyro_range)
+    s = decode(words, 0, gyro_range)
+    v = [register_value(r, w) for r, w in zip(regs, words, strict=True)]
+    assert (*s.gyro_rad_s, *s.accel_m_s2, *s.mag_gauss) == tuple(v[0:9])
+    assert (s.pressure_pa, s.temperature_c, s.supply_v) == (v[9] + v[10], v[11], v[12])
+    assert s.alarm == any(w & chip.EA_BIT for r, w in zip(regs, words, strict=True) if r.flags)

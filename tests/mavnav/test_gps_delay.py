@@ -1,6 +1,5 @@
 """GPS latency compensation: fixes are fused against the filter's state at their valid time."""
 
-import math
 
 import numpy as np
 import pytest
@@ -112,4 +111,5 @@ def test_history_keeps_only_its_span():
         h.after_predict(k * 1000, [float(k)] * 6)
     assert len(h._t) <= 2 * 10 + 64
     assert h.shift_since(9_999_000 - 5_000)[0] == pytest.approx(5.0)
-    assert math.isfinite(h.shift_since(9_999_000)[0])
+    assert h.shift_since(9_999_000) == [0.0] * 6
+    assert h.shift_since(9_999_000 - 100_000) == [0.0] * 6     # far beyond the span: trimmed
