@@ -34,9 +34,9 @@ def gain_terms(S_rows: list[list[float]], r_diag: list[float], innovation: tuple
 
     Returns
     -------
-    ``free``: ``G = [Lᵀ; (X y)ᵀ]`` with ``L Lᵀ = 2X − X S X`` and ``S_half`` None;
-    otherwise ``G = [X; (X y)ᵀ]`` and ``S_half = ½ S``. None unless S (and Joseph's kernel) is
-    positive definite, i.e. the filter diverged.
+    ``free``: ``G = [Lᵀ; (X y)ᵀ]`` with ``L Lᵀ = 2X − X S X`` and ``S_half`` None; otherwise, or
+    when that Cholesky fails to rounding (S nearly singular), ``G = [X; (X y)ᵀ]`` and
+    ``S_half = ½ S`` for the general form. None unless S is positive definite (the filter diverged).
     """
     if len(S_rows) == 3:
         return _terms3(S_rows, r_diag, innovation, free)
@@ -56,22 +56,21 @@ def _terms2(S_rows, r_diag, y, free):
     y0, y1 = y
     u0, u1 = x00 * y0 + x01 * y1, x01 * y0 + x11 * y1
     nis = y0 * u0 + y1 * u1
-    if not free:
-        both = np.array([x00, x01, x01, x11, u0, u1, a, b, b, d]).reshape(5, 2)
-        return both[:3], both[3:] * 0.5, nis, (a, d)
-    t00, t01 = a * x00 + b * x01, a * x01 + b * x11          # T = S X
-    t10, t11 = b * x00 + d * x01, b * x01 + d * x11
-    m00 = 2.0 * x00 - (x00 * t00 + x01 * t10)               # M = 2X − X T
-    m01 = 2.0 * x01 - (x00 * t01 + x01 * t11)
-    m11 = 2.0 * x11 - (x01 * t01 + x11 * t11)
-    if not m00 > 0.0:
-        return None
-    l00 = math.sqrt(m00)
-    l10 = m01 / l00
-    p11 = m11 - l10 * l10
-    if not p11 > 0.0:
-        return None
-    return np.array([l00, l10, 0.0, math.sqrt(p11), u0, u1]).reshape(3, 2), None, nis, (a, d)
+    if free:
+        t00, t01 = a * x00 + b * x01, a * x01 + b * x11          # T = S X
+        t10, t11 = b * x00 + d * x01, b * x01 + d * x11
+        m00 = 2.0 * x00 - (x00 * t00 + x01 * t10)               # M = 2X − X T
+        m01 = 2.0 * x01 - (x00 * t01 + x01 * t11)
+        m11 = 2.0 * x11 - (x01 * t01 + x11 * t11)
+        if m00 > 0.0:
+            l00 = math.sqrt(m00)
+            l10 = m01 / l00
+            p11 = m11 - l10 * l10
+            if p11 > 0.0:
+                return np.array([l00, l10, 0.0, math.sqrt(p11), u0, u1]).reshape(3, 2), None, nis, (a, d)
+        # M's Cholesky failed to rounding (S nearly singular): the general form needs no factor
+    both = np.array([x00, x01, x01, x11, u0, u1, a, b, b, d]).reshape(5, 2)
+    return both[:3], both[3:] * 0.5, nis, (a, d)
 
 
 def _terms3(S_rows, r_diag, y, free):
@@ -89,10 +88,18 @@ def _terms3(S_rows, r_diag, y, free):
     u1 = x01 * y0 + x11 * y1 + x12 * y2
     u2 = x02 * y0 + x12 * y1 + x22 * y2
     nis = y0 * u0 + y1 * u1 + y2 * u2
-    if not free:
-        both = np.array([x00, x01, x02, x01, x11, x12, x02, x12, x22, u0, u1, u2, a, b, c, b, d, e, c, e, f])
-        both = both.reshape(7, 3)
-        return both[:4], both[4:] * 0.5, nis, (a, d, f)
+    if free:
+        factor = _joseph_factor3(a, b, c, d, e, f, x00, x01, x02, x11, x12, x22)
+        if factor is not None:
+            return np.array([*factor, u0, u1, u2]).reshape(4, 3), None, nis, (a, d, f)
+        # M's Cholesky failed to rounding (S nearly singular): the general form needs no factor
+    both = np.array([x00, x01, x02, x01, x11, x12, x02, x12, x22, u0, u1, u2, a, b, c, b, d, e, c, e, f])
+    both = both.reshape(7, 3)
+    return both[:4], both[4:] * 0.5, nis, (a, d, f)
+
+
+def _joseph_factor3(a, b, c, d, e, f, x00, x01, x02, x11, x12, x22) -> list[float] | None:
+    """Lᵀ (row-major) with ``L Lᵀ = M = 2X − X S X``, or None if M is not numerically PD."""
     t00, t01, t02 = a * x00 + b * x01 + c * x02, a * x01 + b * x11 + c * x12, a * x02 + b * x12 + c * x22
     t10, t11, t12 = b * x00 + d * x01 + e * x02, b * x01 + d * x11 + e * x12, b * x02 + d * x12 + e * x22
     t20, t21, t22 = c * x00 + e * x01 + f * x02, c * x01 + e * x11 + f * x12, c * x02 + e * x12 + f * x22
@@ -114,5 +121,4 @@ def _terms3(S_rows, r_diag, y, free):
     p22 = m22 - l20 * l20 - l21 * l21
     if not p22 > 0.0:
         return None
-    G = np.array([l00, l10, l20, 0.0, l11, l21, 0.0, 0.0, math.sqrt(p22), u0, u1, u2]).reshape(4, 3)
-    return G, None, nis, (a, d, f)
+    return [l00, l10, l20, 0.0, l11, l21, 0.0, 0.0, math.sqrt(p22)]

@@ -91,3 +91,24 @@ def test_selected_rows_with_the_sign_on_the_innovation_equal_the_dense_update():
 def test_gain_terms_refuse_a_matrix_that_is_not_positive_definite(S):
     for free in (True, False):
         assert gain_terms(S, [0.0] * len(S), (0.0,) * len(S), free) is None
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_a_nearly_singular_S_falls_back_to_the_general_form_not_to_a_reset(m):
+    rng = np.random.default_rng(m)
+    fallbacks = 0
+    for _ in range(400):
+        Q, _ = np.linalg.qr(rng.normal(size=(m, m)))
+        S = (Q * np.r_[1.0, 10.0 ** rng.uniform(-16, -10, size=m - 1)]) @ Q.T
+        S = 0.5 * (S + S.T)
+        y = tuple(rng.normal(size=m))
+        general = gain_terms(S.tolist(), [0.0] * m, y, False)
+        if general is None:
+            continue                      # not positive definite even to Sylvester: a real divergence
+        free = gain_terms(S.tolist(), [0.0] * m, y, True)
+        assert free is not None           # positive definite S is never reported as divergence
+        if free[1] is not None:           # Joseph's kernel lost definiteness to rounding
+            fallbacks += 1
+            np.testing.assert_array_equal(free[0], general[0])
+            np.testing.assert_array_equal(free[1], general[1])
+    assert fallbacks > 0                  # the case was exercised
