@@ -213,6 +213,6 @@ class Propagator:
         Pa = self._Pa
         Pa[:n, :n] = P
         P_new = np.dot(np.dot(M, Pa), M.T)
-        P_new += P_new.T
+        P_new = P_new + P_new.T   # not +=: an in-place add of its own transpose makes numpy copy first
         P_new *= 0.5
         return xs, P_new
