@@ -70,6 +70,9 @@ def section_fuzz() -> list[str]:
     lines.append(f"| 1 MiB of junk into the autopilot's pty (serial link, pyserial) in SITL, 10 s | "
                  f"{r.sim.junk_sent} B | 0 | — | IMU lost {r.sim.imu.stats.lost}, {r.sim.bridge.pipeline.stats.imu} of "
                  f"{round(14 * 819.2)} samples, {r.sim.bridge.stats.bad_frames} bad frames |")
+    lines += ["", "The UDP and TCP rows drive the bridge in short steps of stepped time, each a whole number of IMU "
+              "samples, so slightly more than 4 s of samples are processed (the \"of\" figure is exactly 4 s): "
+              "every sample of those steps was processed, none skipped."]
     return lines
 
 
