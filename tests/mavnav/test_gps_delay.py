@@ -113,3 +113,27 @@ def test_history_keeps_only_its_span():
     assert h.shift_since(9_999_000 - 5_000)[0] == pytest.approx(5.0)
     assert h.shift_since(9_999_000) == [0.0] * 6
     assert h.shift_since(9_999_000 - 100_000) == [0.0] * 6     # far beyond the span: trimmed
+
+
+def test_a_position_reset_does_not_leak_into_the_shift_of_later_fixes():
+    """GPS re-appears 50 m away for good: after the gate-timeout reset the fixes fuse normally (the
+    reset jump is a correction, not motion: it must not enter the shift of a fix valid before it)."""
+    ekf = Ekf(EkfOptions(model="bias"))
+    statuses = []
+    pipe = Pipeline(ekf, PipelineOptions(origin=ORIGIN, gps_delay_compensation=True),
+                    on_status=lambda s: statuses.append((s.t_us / 1e6, s)) if s.sensor == "gps_pos" else None)
+    period_us = 1e6 / RATE_HZ
+    next_fix_us = 0
+    for k in range(round(14.0 * RATE_HZ)):
+        t_us = round(k * period_us)
+        if t_us >= next_fix_us:
+            north = 50.0 if t_us > 3_000_000 else 0.0
+            lat, lon, h = ned_to_geodetic(ORIGIN, np.array([north, 0.0, 0.0]))
+            pipe.on_gps(GpsFix(t_us - LATENCY_US, t_us, "", lat, lon, h, 0.0, 1, 9, 0.9, 0.0, 0.0))
+            next_fix_us += 50_000   # 20 Hz: the fix after the reset was valid before it
+        pipe.on_imu(ImuSample(t_us, (0.0, 0.0, 0.0), (0.0, 0.0, -G), (0.2, 0.0, 0.4), 101325.0, 25.0, 5.0))
+    resets = [t for t, s in statuses if s.reason == "reset"]
+    assert len(resets) == 1 and 7.5 <= resets[0] <= 8.5          # 5 s of rejected fixes (valid times)
+    after = [s for t, s in statuses if t > resets[0]]
+    assert after and all(s.fused and abs(s.innovation[0]) < 1.0 for s in after)
+    assert ekf.reset_counter == 1 and abs(ekf.x[0] - 50.0) < 1.0
