@@ -222,12 +222,9 @@ class Ekf:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
         return self._fuse_scalar("mag", mag_yaw, float(yaw_rad), t_us, None, wrap=True)
 
-    def _plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
-        """The sensor's R, constant H and gate, rebuilt after each parameter change."""
-        plan = self._plans.get(sensor)
-        if plan is None:
-            plan = self._plans[sensor] = make_plan(sensor, model, args, self.params, self.options.gate,
-                                                   self.layout.size)
+    def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
+        """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""
+        plan = self._plans[sensor] = make_plan(sensor, model, args, self.params, self.options.gate, self.layout.size)
         return plan
 
     def _refuse(self, sensor: str, t_us: int, m: int, reason: str) -> FusionStatus:
@@ -243,7 +240,7 @@ class Ekf:
         if not math.isfinite(z):
             return self._refuse(sensor, t_us, 1, "non-finite")
         x, P = self.x, self.P
-        plan = self._plans.get(sensor) or self._plan(sensor, model, args)
+        plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
             k, sign = plan.selection[0].start, plan.selection[1]
             y = z - sign * float(x[k])
@@ -276,15 +273,15 @@ class Ekf:
         if not math.isfinite(sum(zs)):
             return self._refuse(sensor, t_us, m, "non-finite")
         x, P = self.x, self.P
-        plan = self._plans.get(sensor) or self._plan(sensor, model)
+        plan = self._plans.get(sensor) or self._new_plan(sensor, model)
         if plan.selection is not None:
             states, sign = plan.selection
             HP, S_rows, hs = P[states], P[states, states].tolist(), x[states].tolist()   # sign: kalman.selection_of
         else:
             H = model.jacobian(x, self.layout.size) if plan.H is None else plan.H
             hs = (model.predict(x) if plan.H is None else np.dot(H, x)).tolist()
-            HP, sign = np.dot(H, P), 1.0
-            S_rows = np.dot(HP, H.T).tolist()
+            HP, HPH = kalman.projected_covariance(P, H)
+            S_rows, sign = HPH.tolist(), 1.0
         innovation = tuple(map(operator.sub, zs, hs))
         terms = gain_terms(S_rows, plan.r_diag, innovation if sign > 0 else tuple(-v for v in innovation),
                            frozen is None)

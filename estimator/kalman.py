@@ -23,10 +23,10 @@ import math
 import numpy as np
 
 
-def innovation_covariance(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(H P, S = H P Hᵀ + R)`` for a dense H."""
-    HP = H @ P
-    return HP, HP @ H.T + R
+def projected_covariance(P: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(H P, H P Hᵀ)`` for a dense H; ``S`` adds R (estimator/small_gain.py adds its diagonal)."""
+    HP = np.dot(H, P)
+    return HP, np.dot(HP, H.T)
 
 
 def selection_of(H: np.ndarray) -> tuple[slice, float] | None:

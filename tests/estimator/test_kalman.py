@@ -39,8 +39,9 @@ def test_updates_equal_textbook_joseph_for_any_gain(frozen, m, seed):
         hp = H[0] @ P
         x_new, P_new = kalman.joseph_update_scalar(x, P, float(y[0]), hp, float(hp @ H[0] + R[0, 0]), frozen)
     else:
-        HP, S = kalman.innovation_covariance(P, H, R)
-        G, S_half, nis, s_diag = gain_terms((HP @ H.T).tolist(), np.diagonal(R).tolist(), tuple(y), frozen is None)
+        HP, HPH = kalman.projected_covariance(P, H)
+        S = HPH + R
+        G, S_half, nis, s_diag = gain_terms(HPH.tolist(), np.diagonal(R).tolist(), tuple(y), frozen is None)
         assert nis == pytest.approx(float(y @ np.linalg.inv(S) @ y), rel=1e-9)
         np.testing.assert_allclose(s_diag, np.diagonal(S), rtol=1e-14)
         np.testing.assert_allclose(G[m], np.linalg.inv(S) @ y, rtol=1e-9, atol=1e-12)
