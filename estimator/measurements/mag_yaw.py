@@ -29,22 +29,12 @@ def is_linear() -> bool:
     return False
 
 
-def predict(x: np.ndarray) -> np.ndarray:
-    return np.array([yaw_from_quat(x[Q_W:Q_W + 4])])
-
-
-def jacobian(x: np.ndarray, n: int) -> np.ndarray:
-    w, qx, qy, qz = x[Q_W:Q_W + 4]
-    num, den = 2 * (qx * qy + w * qz), w * w + qx * qx - qy * qy - qz * qz
-    dnum = 2 * np.array([qz, qy, qx, w])
-    dden = 2 * np.array([w, qx, -qy, -qz])
-    H = np.zeros((1, n))
-    H[0, Q_W:Q_W + 4] = (den * dnum - num * dden) / (num * num + den * den)
-    return H
-
-
 def predict_and_jacobian(x: np.ndarray, n: int) -> tuple[float, np.ndarray]:
-    """``(h(x), H[0])`` from one read of x: the filter's hot path (tests hold it to the two above)."""
+    """``(h(x), H[0])`` from one read of x: the filter's hot path, and the one formula of this model.
+
+    ``∂h/∂q = (den ∂num − num ∂den) / (num² + den²)`` with ``∂num = 2(q_z, q_y, q_x, q_w)`` and
+    ``∂den = 2(q_w, q_x, −q_y, −q_z)``.
+    """
     w, qx, qy, qz = x[Q_W:Q_W + 4].tolist()
     num, den = 2 * (qx * qy + w * qz), w * w + qx * qx - qy * qy - qz * qz
     k = 2.0 / (num * num + den * den)
@@ -52,6 +42,14 @@ def predict_and_jacobian(x: np.ndarray, n: int) -> tuple[float, np.ndarray]:
     row[Q_W:Q_W + 4] = (k * (den * qz - num * w), k * (den * qy - num * qx), k * (den * qx + num * qy),
                         k * (den * w + num * qz))
     return math.atan2(num, den), row
+
+
+def predict(x: np.ndarray) -> np.ndarray:
+    return np.array([yaw_from_quat(x[Q_W:Q_W + 4])])
+
+
+def jacobian(x: np.ndarray, n: int) -> np.ndarray:
+    return predict_and_jacobian(x, n)[1][None, :]
 
 
 def noise(params: FilterParams) -> np.ndarray:

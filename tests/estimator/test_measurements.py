@@ -9,7 +9,7 @@ from estimator.alignment import align, level_from_accel
 from estimator.geodesy import GeoOrigin, geodetic_to_ned, ned_to_geodetic
 from estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from estimator.params import FilterParams
-from estimator.quaternion import euler_from_quat, quat_from_euler, quat_to_dcm
+from estimator.quaternion import euler_from_quat, quat_from_euler, quat_to_dcm, yaw_from_quat
 from tests.estimator.helpers import G, numeric_jacobian, random_state
 
 MODELS = {
@@ -36,7 +36,6 @@ def test_H_against_central_differences(name, n, seed):
 
 LINEAR = {"gps_position": (gps_position, ()), "gps_velocity": (gps_velocity, ()), "baro": (baro_height, ()),
           "sonar": (sonar_height, (False,))}
-FAST = {"sonar": (sonar_height, (False,)), "sonar_tilt": (sonar_height, (True,)), "mag_yaw": (mag_yaw, ())}
 
 
 @pytest.mark.parametrize("name", LINEAR)
@@ -53,16 +52,14 @@ def test_linear_models_are_H_times_x_with_a_constant_H(name, n):
     assert not mag_yaw.is_linear() and not sonar_height.is_linear(True)
 
 
-@pytest.mark.parametrize("name", FAST)
 @pytest.mark.parametrize("n", [10, 16])
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
-def test_predict_and_jacobian_is_predict_and_jacobian(name, n, seed):
-    model, args = FAST[name]
+def test_hot_path_heading_equals_the_quaternion_yaw(n, seed):
+    # sonar and magnetometer predict/jacobian are read off predict_and_jacobian (the central-
+    # difference test above checks that one formula); the heading also has the quaternion helper
     x = random_state(np.random.default_rng(seed), n)
-    h, row = model.predict_and_jacobian(x, n, *args)
-    assert h == pytest.approx(model.predict(x, *args)[0], rel=1e-13, abs=1e-13)
-    np.testing.assert_allclose(row, model.jacobian(x, n, *args)[0], rtol=1e-12, atol=1e-13)
+    assert mag_yaw.predict_and_jacobian(x, n)[0] == pytest.approx(yaw_from_quat(x[6:10]), rel=1e-13, abs=1e-13)
 
 
 def test_hand_computed_predictions():
