@@ -57,20 +57,29 @@ def _terms2(S_rows, r_diag, y, free):
     u0, u1 = x00 * y0 + x01 * y1, x01 * y0 + x11 * y1
     nis = y0 * u0 + y1 * u1
     if free:
-        t00, t01 = a * x00 + b * x01, a * x01 + b * x11          # T = S X
-        t10, t11 = b * x00 + d * x01, b * x01 + d * x11
-        m00 = 2.0 * x00 - (x00 * t00 + x01 * t10)               # M = 2X − X T
-        m01 = 2.0 * x01 - (x00 * t01 + x01 * t11)
-        m11 = 2.0 * x11 - (x01 * t01 + x11 * t11)
-        if m00 > 0.0:
-            l00 = math.sqrt(m00)
-            l10 = m01 / l00
-            p11 = m11 - l10 * l10
-            if p11 > 0.0:
-                return np.array([l00, l10, 0.0, math.sqrt(p11), u0, u1]).reshape(3, 2), None, nis, (a, d)
+        factor = _joseph_factor2(a, b, d, x00, x01, x11)
+        if factor is not None:
+            return np.array([*factor, u0, u1]).reshape(3, 2), None, nis, (a, d)
         # M's Cholesky failed to rounding (S nearly singular): the general form needs no factor
     both = np.array([x00, x01, x01, x11, u0, u1, a, b, b, d]).reshape(5, 2)
     return both[:3], both[3:] * 0.5, nis, (a, d)
+
+
+def _joseph_factor2(a, b, d, x00, x01, x11) -> list[float] | None:
+    """Lᵀ (row-major) with ``L Lᵀ = M = 2X − X S X``, or None if M is not numerically PD."""
+    t00, t01 = a * x00 + b * x01, a * x01 + b * x11          # T = S X
+    t10, t11 = b * x00 + d * x01, b * x01 + d * x11
+    m00 = 2.0 * x00 - (x00 * t00 + x01 * t10)               # M = 2X − X T
+    m01 = 2.0 * x01 - (x00 * t01 + x01 * t11)
+    m11 = 2.0 * x11 - (x01 * t01 + x11 * t11)
+    if not m00 > 0.0:
+        return None
+    l00 = math.sqrt(m00)
+    l10 = m01 / l00
+    p11 = m11 - l10 * l10
+    if not p11 > 0.0:
+        return None
+    return [l00, l10, 0.0, math.sqrt(p11)]
 
 
 def _terms3(S_rows, r_diag, y, free):
