@@ -15,17 +15,17 @@ from functools import lru_cache
 
 import numpy as np
 
-from drivers import adis16407 as chip
-from drivers.samples import GpsFix, ImuSample, RangeSample
-from estimator.ekf import Ekf, EkfOptions
-from estimator.geodesy import GeoOrigin, ned_to_geodetic
-from estimator.measurements.baro_height import pressure_at_height
-from estimator.params import FilterParams
-from estimator.quaternion import euler_from_quat, quat_to_dcm, wrap_pi
+from mavnav.drivers import adis16407 as chip
+from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.estimator.ekf import Ekf, EkfOptions
+from mavnav.estimator.geodesy import GeoOrigin, ned_to_geodetic
+from mavnav.estimator.measurements.baro_height import pressure_at_height
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.quaternion import euler_from_quat, quat_to_dcm, wrap_pi
 from mavnav.magnetic import EarthField
 from mavnav.pipeline import Pipeline, PipelineOptions
-from sitl.sensors import ISA_SEA_LEVEL_PA, GpsErrors, GpsModel, ImuErrors, SonarErrors, SonarModel
-from sitl.trajectory import GPS_OUTAGES, scenario
+from mavnav.sitl.sensors import ISA_SEA_LEVEL_PA, GpsErrors, GpsModel, ImuErrors, SonarErrors, SonarModel
+from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
 
 RATE_HZ = 819.2
 START = (-22.0064, -47.8972, 856.0)
@@ -116,7 +116,7 @@ def gps_fixes(name: str, truth: TruthArrays, rng: np.random.Generator, e: GpsErr
 def sonar_samples(truth: TruthArrays, rng: np.random.Generator, e: SonarErrors):
     model = SonarModel(rng, e)
     out = []
-    from sitl.trajectory import TruthState
+    from mavnav.sitl.trajectory import TruthState
     for k in range(0, len(truth.t), round(RATE_HZ / 10)):
         s = TruthState(truth.t[k], truth.pos[k], truth.vel[k], None, truth.quat[k], truth.gyro[k], truth.force[k])
         r = model.range_m(s)

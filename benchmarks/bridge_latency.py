@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from report import emit, header  # noqa: E402
 
-from drivers.samples import RangeSample  # noqa: E402
-from mavnav.mavlink.links import UdpLink, parse_url  # noqa: E402
-from tests.mavnav.mavlink.harness import IMU_PERIOD_US, fix_at, make_bridge, rest_imu  # noqa: E402
+from mavnav.bridge.links import UdpLink, parse_url  # noqa: E402
+from mavnav.drivers.samples import RangeSample  # noqa: E402
+from tests.mavnav.bridge.harness import IMU_PERIOD_US, fix_at, make_bridge, rest_imu  # noqa: E402
 
 
 def main() -> int:

@@ -21,9 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import plain_reference as ref  # noqa: E402
 from report import emit, header  # noqa: E402
 
-from estimator.ekf import Ekf, EkfOptions  # noqa: E402
-from estimator.predict import process_noise_diag  # noqa: E402
-from estimator.state import QUAT, THESIS  # noqa: E402
+from mavnav.estimator.ekf import Ekf, EkfOptions  # noqa: E402
+from mavnav.estimator.predict import process_noise_diag  # noqa: E402
+from mavnav.estimator.state import QUAT, THESIS  # noqa: E402
 
 DT = 1.0 / 819.2
 GYRO = np.array([0.01, -0.02, 0.03])

@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from report import emit, header  # noqa: E402
 
 from mavnav.config import load_config  # noqa: E402
-from sitl.runner import SitlOptions, SitlRun  # noqa: E402
-from tests.mavnav.mavlink.harness import config_copy  # noqa: E402
+from mavnav.sitl.runner import SitlOptions, SitlRun  # noqa: E402
+from tests.mavnav.bridge.harness import config_copy  # noqa: E402
 
 SIMULATOR = ("latch_imu", "update_gps", "update_sonar", "pump", "_sample_errors", "_status")
 

@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from report import emit, header  # noqa: E402
 
-from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
-from tests.mavnav.mavlink.harness import drive, gcs_bridge  # noqa: E402
+from mavnav.bridge.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
+from tests.mavnav.bridge.harness import drive, gcs_bridge  # noqa: E402
 from tests.reliability.faults import CATALOG, gps_recovery_s, run_with_faults  # noqa: E402
 from tests.reliability.fuzz import (  # noqa: E402
     fuzz_gps,

@@ -1,7 +1,7 @@
 """Replay speed: simulated seconds replayed per wall second for an 819.2 Hz record.
 
 Records a SITL run (``--scenario``, ``--seconds``) with ``mavnav sitl --record``, then times
-``mavnav.replay.replay`` over it (the estimator, the bridge's outputs and the .tlog writer
+``mavnav.logs.replay.replay`` over it (the estimator, the bridge's outputs and the .tlog writer
 included) and checks the replay is bit-identical to the live run. Goal: ≥ 50× real time.
 
     python benchmarks/replay_speed.py [--scenario box] [--seconds 60] [--out benchmarks/replay_speed.md]
@@ -20,10 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from report import emit, header  # noqa: E402
 
 from mavnav.config import load_config  # noqa: E402
-from mavnav.replay import replay  # noqa: E402
-from mavnav.tlog import read_tlog  # noqa: E402
-from sitl.runner import SitlOptions, SitlRun  # noqa: E402
-from tests.mavnav.mavlink.harness import config_copy  # noqa: E402
+from mavnav.logs.replay import replay  # noqa: E402
+from mavnav.logs.tlog import read_tlog  # noqa: E402
+from mavnav.sitl.runner import SitlOptions, SitlRun  # noqa: E402
+from tests.mavnav.bridge.harness import config_copy  # noqa: E402
 
 
 def main() -> int:

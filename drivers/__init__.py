@@ -1,4 +1,4 @@
 """Sensor drivers: bus Protocols, frozen sample types and one module per chip.
 
-Drivers receive their bus object and their clock; only :mod:`drivers.linux` opens real devices.
+Drivers receive their bus object and their clock; only :mod:`mavnav.drivers.linux` opens real devices.
 """

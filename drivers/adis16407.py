@@ -23,9 +23,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from drivers.buses import SpiBus
-from drivers.clock import Clock
-from drivers.samples import ImuSample
+from mavnav.drivers.buses import SpiBus
+from mavnav.drivers.clock import Clock
+from mavnav.drivers.samples import ImuSample
 
 STANDARD_GRAVITY_M_S2 = 9.80665   # mg → m/s² (the same g0 as estimator/conventions.py)
 
@@ -163,7 +163,7 @@ class Adis16407:
 
     Parameters
     ----------
-    bus : SpiBus, opened in mode 3 at ≤ 1 MHz (see :func:`drivers.linux.open_spi`)
+    bus : SpiBus, opened in mode 3 at ≤ 1 MHz (see :func:`mavnav.drivers.linux.open_spi`)
     clock : Clock with ``now_us`` and ``sleep_until_us`` (start-up waits only)
     gyro_range_dps : 75, 150 or 300
     """

@@ -1,6 +1,6 @@
 """The bus interfaces the drivers use: small Protocols holding only the methods called.
 
-Real implementations are in :mod:`drivers.linux` (spidev, smbus2, pyserial); the SITL fakes in
+Real implementations are in :mod:`mavnav.drivers.linux` (spidev, smbus2, pyserial); the SITL fakes in
 ``sitl/devices`` implement the same Protocols at register level. Errors on the wire surface as
 ``OSError`` (an I2C NACK is ENXIO or EREMOTEIO; pyserial's SerialException is an OSError).
 """

@@ -114,7 +114,7 @@ def open_serial(path: str, baud: int):
 
 
 def serial_opener(path: str):
-    """A :class:`drivers.buses.SerialOpener` for ``path`` (reopened at each baud change)."""
+    """A :class:`mavnav.drivers.buses.SerialOpener` for ``path`` (reopened at each baud change)."""
 
     def open_at(baud: int):
         return open_serial(path, baud)

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import pynmea2
 
-from drivers import nmea
-from drivers.buses import SerialOpener, SerialPort
-from drivers.clock import Clock
-from drivers.samples import GpsFix
+from mavnav.drivers import nmea
+from mavnav.drivers.buses import SerialOpener, SerialPort
+from mavnav.drivers.clock import Clock
+from mavnav.drivers.samples import GpsFix
 
 KNOT_M_S = 1852.0 / 3600.0
 BAUD_SWITCH_WAIT_US = 100_000          # let PMTK251 leave the UART before closing the port
@@ -50,7 +50,7 @@ class GpsStats:
 
 
 class Ls20031:
-    """Driver for one LS20031 behind a serial opener (see :func:`drivers.linux.serial_opener`)."""
+    """Driver for one LS20031 behind a serial opener (see :func:`mavnav.drivers.linux.serial_opener`)."""
 
     def __init__(self, opener: SerialOpener, clock: Clock, baud: int = 115200,
                  boot_bauds: tuple[int, ...] = (9600, 115200), rate_hz: int = 10, with_rmc: bool = True,

@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from drivers.buses import I2cBus
-from drivers.clock import Clock
-from drivers.samples import RangeSample
+from mavnav.drivers.buses import I2cBus
+from mavnav.drivers.clock import Clock
+from mavnav.drivers.samples import RangeSample
 
 RANGE_COMMAND = 0x51
 ADDRESS_UNLOCK = (0xAA, 0xA5)

@@ -1,4 +1,4 @@
 """Pure-numpy Extended Kalman Filter: no I/O, no clock, no pymavlink.
 
-Conventions are stated once in :mod:`estimator.conventions`.
+Conventions are stated once in :mod:`mavnav.estimator.conventions`.
 """

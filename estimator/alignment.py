@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from estimator.measurements.mag_yaw import yaw_from_magnetometer
-from estimator.quaternion import quat_from_euler
+from mavnav.estimator.measurements.mag_yaw import yaw_from_magnetometer
+from mavnav.estimator.quaternion import quat_from_euler
 
 
 def level_from_accel(accel_frd_m_s2: np.ndarray) -> tuple[float, float]:

@@ -26,7 +26,7 @@ Units
 -----
 SI inside (m, m/s, m/s², rad, rad/s, Pa, K, gauss for the magnetometer). Unit suffixes on names at
 the boundaries (``range_cm``, ``lat_deg``, ``time_usec``, ``alt_m``). Times are integer
-microseconds (``t_us``) from the injected clock (:mod:`drivers.clock`); durations given to the
+microseconds (``t_us``) from the injected clock (:mod:`mavnav.drivers.clock`); durations given to the
 filter are float seconds (``dt_s``).
 """
 

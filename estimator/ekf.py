@@ -20,15 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator import kalman
-from estimator.fusion_plan import FusionPlan, make_plan
-from estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
-from estimator.params import FilterParams, with_changes
-from estimator.predict import Propagator, process_noise_diag
-from estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
-from estimator.small_gain import gain_terms
-from estimator.state import LAYOUTS, POS, QUAT, VEL
-from estimator.status import FusionStatus, PredictStatus
+from mavnav.estimator import kalman
+from mavnav.estimator.fusion_plan import FusionPlan, make_plan
+from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
+from mavnav.estimator.params import FilterParams, with_changes
+from mavnav.estimator.predict import Propagator, process_noise_diag
+from mavnav.estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
+from mavnav.estimator.small_gain import gain_terms
+from mavnav.estimator.state import LAYOUTS, POS, QUAT, VEL
+from mavnav.estimator.status import FusionStatus, PredictStatus
 
 GYRO_LIMIT_RAD_S = 20.0       # > 3x the ADIS16407's ±350 °/s: anything beyond is a broken frame
 ACCEL_LIMIT_M_S2 = 400.0      # > 2x its ±18 g
@@ -128,7 +128,7 @@ class Ekf:
     def set_params(self, changes: dict[str, float]) -> FilterParams:
         """Validate ``{MAVLink name: value}`` against the schema and swap them in at once.
 
-        Raises :class:`estimator.params.ParamError` and changes nothing if any one is refused.
+        Raises :class:`mavnav.estimator.params.ParamError` and changes nothing if any one is refused.
         """
         self.params = with_changes(self.params, changes)
         self._q_dt = math.nan

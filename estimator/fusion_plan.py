@@ -11,9 +11,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from estimator import kalman
-from estimator.gate import chi2_threshold
-from estimator.params import FilterParams
+from mavnav.estimator import kalman
+from mavnav.estimator.gate import chi2_threshold
+from mavnav.estimator.params import FilterParams
 
 REPORT_GATE_SIGMA = 5.0   # with the gate off the test ratio is still reported, against a 5-σ gate
 
@@ -25,7 +25,7 @@ class FusionPlan(NamedTuple):
     ----------
     R : (m, m) measurement noise covariance; r_diag : its diagonal as floats (R is diagonal)
     H : (m, n) constant Jacobian of a linear model, None when H depends on x
-    selection : ``(states, sign)`` when H only selects states (:func:`estimator.kalman.selection_of`)
+    selection : ``(states, sign)`` when H only selects states (:func:`mavnav.estimator.kalman.selection_of`)
     threshold : chi-square NIS threshold the test ratio is divided by
     gating : whether a test ratio above 1 refuses the measurement
     """

@@ -56,7 +56,7 @@ def joseph_update(x: np.ndarray, P: np.ndarray, HP: np.ndarray, G: np.ndarray, S
     ----------
     x : (n,) state; P : (n, n) covariance
     HP : (m, n) ``H P``
-    G, S_half : from :func:`estimator.small_gain.gain_terms` (``y = z − h(x⁻)``): with every state
+    G, S_half : from :func:`mavnav.estimator.small_gain.gain_terms` (``y = z − h(x⁻)``): with every state
         free, ``G = [Lᵀ; (S⁻¹y)ᵀ]`` and S_half None, so ``P⁺ = P − Fᵀ F`` with ``F = Lᵀ H P``
         (Joseph's form, see small_gain); otherwise ``G = [S⁻¹; (S⁻¹y)ᵀ]`` and ``½ S``
     frozen_rows : states the update must not change (their gain rows are zeroed); needs S_half

@@ -23,8 +23,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from estimator.conventions import STANDARD_GRAVITY_M_S2
-from estimator.state import StateLayout
+from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
+from mavnav.estimator.state import StateLayout
 
 _G = STANDARD_GRAVITY_M_S2
 

@@ -29,7 +29,7 @@ def gain_terms(S_rows: list[list[float]], r_diag: list[float], innovation: tuple
     ----------
     S_rows : ``H P Hᵀ`` as lists (its upper triangle is read)
     r_diag : the diagonal of R
-    innovation : y, with the sign the update uses (see :func:`estimator.kalman.selection_of`)
+    innovation : y, with the sign the update uses (see :func:`mavnav.estimator.kalman.selection_of`)
     free : every state may change (no frozen gain rows)
 
     Returns

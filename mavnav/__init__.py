@@ -1,3 +1,3 @@
 """mavnav: MAVLink companion-computer navigation bridge (drivers → EKF → PX4/ArduPilot)."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -11,11 +11,12 @@ Noise presets live in ``<config dir>/noise/<name>.toml`` and are named by ``esti
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-from estimator.params import FilterParams, ParamError, param_schema, sigma_from_density, with_changes
+import tomllib
+
+from mavnav.estimator.params import FilterParams, ParamError, param_schema, sigma_from_density, with_changes
 from mavnav.settings import ConfigError, build, setting
 
 GPS_BAUDS = (4800, 9600, 14400, 19200, 38400, 57600, 115200)

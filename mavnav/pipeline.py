@@ -27,13 +27,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.samples import GpsFix, ImuSample, RangeSample
-from estimator.alignment import align
-from estimator.ekf import Ekf, InitialSigmas
-from estimator.geodesy import GeoOrigin, geodetic_to_ned
-from estimator.measurements.baro_height import height_above_reference
-from estimator.measurements.gps_velocity import velocity_from_rmc
-from estimator.status import FusionStatus
+from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.estimator.alignment import align
+from mavnav.estimator.ekf import Ekf, InitialSigmas
+from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+from mavnav.estimator.measurements.baro_height import height_above_reference
+from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
+from mavnav.estimator.status import FusionStatus
 from mavnav.state_history import StateHistory
 
 SONAR_FRESH_US = 500_000

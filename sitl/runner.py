@@ -17,22 +17,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.adis16407 import Adis16407
-from drivers.clock import SteppedClock
-from drivers.ls20031 import Ls20031
-from drivers.mb1242 import Mb1242
-from estimator.geodesy import GeoOrigin
-from estimator.quaternion import euler_from_quat, wrap_pi
-from mavnav.app import build_bridge
+from mavnav.bridge.app import build_bridge
+from mavnav.bridge.links import open_link
+from mavnav.bridge.loop import EventLoop, SteppedWaiter
+from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
-from mavnav.loop import EventLoop, SteppedWaiter
+from mavnav.drivers.adis16407 import Adis16407
+from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.ls20031 import Ls20031
+from mavnav.drivers.mb1242 import Mb1242
+from mavnav.estimator.geodesy import GeoOrigin
+from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.magnetic import EarthField
-from mavnav.mavlink.links import open_link
-from mavnav.runner import Navigator
-from sitl.autopilot import FakeAutopilot
-from sitl.devices.ls20031 import FakeSerialLink
-from sitl.trajectory import GPS_OUTAGES, scenario
-from sitl.world import GEOID_SEPARATION_M, World
+from mavnav.sitl.autopilot import FakeAutopilot
+from mavnav.sitl.devices.ls20031 import FakeSerialLink
+from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
+from mavnav.sitl.world import GEOID_SEPARATION_M, World
 
 SIM_EPOCH_US = 1_000_000_000      # the simulated clock starts at 1000 s (any boot time will do)
 MAGNETIC_EPOCH_YEAR = 2026.0      # fixed, so runs are bit-identical whatever the date
@@ -129,7 +129,7 @@ class SitlRun:
             self.autopilot.attach(self.loop)
         self.recorder = None
         if options.record:
-            from mavnav.recorder import Recorder
+            from mavnav.logs.recorder import Recorder
 
             self.recorder = Recorder(self.bridge, options.record, self.clock)
         self.errors = ErrorLog()

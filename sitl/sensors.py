@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.measurements.baro_height import pressure_at_height
-from estimator.quaternion import quat_to_dcm
-from sitl.trajectory import TruthState
+from mavnav.estimator.measurements.baro_height import pressure_at_height
+from mavnav.estimator.quaternion import quat_to_dcm
+from mavnav.sitl.trajectory import TruthState
 
 ISA_SEA_LEVEL_PA = 101325.0
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator.conventions import STANDARD_GRAVITY_M_S2
-from estimator.quaternion import quat_from_dcm, quat_multiply
+from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
+from mavnav.estimator.quaternion import quat_from_dcm, quat_multiply
 
 G_NED = np.array([0.0, 0.0, STANDARD_GRAVITY_M_S2])
 

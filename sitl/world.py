@@ -12,12 +12,12 @@ import math
 
 import numpy as np
 
-from estimator.geodesy import GeoOrigin, ned_to_geodetic
-from sitl.devices.adis16407 import FakeAdis16407
-from sitl.devices.ls20031 import FakeLs20031, TrueFix
-from sitl.devices.mb1242 import FakeMb1242
-from sitl.sensors import GpsErrors, GpsModel, ImuErrors, ImuModel, SonarErrors, SonarModel
-from sitl.trajectory import Trajectory, TruthState
+from mavnav.estimator.geodesy import GeoOrigin, ned_to_geodetic
+from mavnav.sitl.devices.adis16407 import FakeAdis16407
+from mavnav.sitl.devices.ls20031 import FakeLs20031, TrueFix
+from mavnav.sitl.devices.mb1242 import FakeMb1242
+from mavnav.sitl.sensors import GpsErrors, GpsModel, ImuErrors, ImuModel, SonarErrors, SonarModel
+from mavnav.sitl.trajectory import Trajectory, TruthState
 
 GEOID_SEPARATION_M = -5.8   # São Carlos, EGM96 (approximate): height = MSL + separation
 

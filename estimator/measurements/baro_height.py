@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator.params import FilterParams
-from estimator.state import POS_D
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.state import POS_D
 
 ISA_T0_K = 288.15
 ISA_LAPSE_K_M = 0.0065

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator.params import FilterParams
-from estimator.state import POS
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.state import POS
 
 
 def is_linear() -> bool:

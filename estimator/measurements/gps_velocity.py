@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from estimator.params import FilterParams
-from estimator.state import VEL
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.state import VEL
 
 
 def velocity_from_rmc(speed_m_s: float, course_rad: float) -> np.ndarray:

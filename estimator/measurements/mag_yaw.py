@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 
-from estimator.params import FilterParams
-from estimator.quaternion import yaw_from_quat
-from estimator.state import Q_W
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.quaternion import yaw_from_quat
+from mavnav.estimator.state import Q_W
 
 
 def yaw_from_magnetometer(mag_frd: np.ndarray, roll_rad: float, pitch_rad: float, declination_rad: float) -> float:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator.params import FilterParams
-from estimator.state import POS_D, Q_W
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.state import POS_D, Q_W
 
 
 def is_linear(tilt_correct: bool) -> bool:

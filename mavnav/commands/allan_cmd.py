@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_imu(path: Path) -> tuple[dict[str, np.ndarray], float]:
-    from mavnav.tlog import read_tlog
+    from mavnav.logs.tlog import read_tlog
 
     rows, times = [], []
     for n, (_, msg) in enumerate(read_tlog(path)):
@@ -37,7 +37,7 @@ def load_imu(path: Path) -> tuple[dict[str, np.ndarray], float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavnav.allan import allan_deviation, preset_text
+    from mavnav.logs.allan import allan_deviation, preset_text
 
     try:
         data, rate = load_imu(args.input)
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.input}: {len(data['accel'])} samples at {rate:.1f} Hz\n{table}")
     (args.output / "allan.md").write_text(table + "\n")
     try:
-        from mavnav.plots import allan_figure
+        from mavnav.logs.plots import allan_figure
     except ImportError:
         print("plots skipped: install the plot extra (pip install 'mavnav[plot]')")
     else:

@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavnav.compare import differences, estimate_track, format_table, reference_track
+    from mavnav.logs.compare import differences, estimate_track, format_table, reference_track
 
     try:
         est = estimate_track(args.a)
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(table))
     if args.plot:
         try:
-            from mavnav.plots import series_figure
+            from mavnav.logs.plots import series_figure
         except ImportError:
             print("plots skipped: install the plot extra (pip install 'mavnav[plot]')")
             return 0

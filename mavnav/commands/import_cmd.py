@@ -13,7 +13,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavnav.importers import import_log
+    from mavnav.logs.importers import import_log
 
     try:
         result = import_log(args.log, args.output)

@@ -10,8 +10,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from estimator.params import param_schema
-    from mavnav.bridge import BridgeOptions, output_specs
+    from mavnav.bridge.bridge import BridgeOptions, output_specs
+    from mavnav.estimator.params import param_schema
 
     specs = list(param_schema()) + output_specs(BridgeOptions())
     if args.markdown:

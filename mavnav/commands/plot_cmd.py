@@ -22,10 +22,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def collect(path: Path, reference_component: int) -> dict:
-    from estimator.geodesy import GeoOrigin, geodetic_to_ned
-    from estimator.measurements.baro_height import height_above_reference
-    from mavnav.compare import OUR_COMPONENTS, estimate_track, reference_track
-    from mavnav.tlog import read_tlog
+    from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+    from mavnav.estimator.measurements.baro_height import height_above_reference
+    from mavnav.logs.compare import OUR_COMPONENTS, estimate_track, reference_track
+    from mavnav.logs.tlog import read_tlog
 
     imu, gps, sonar = [], [], []
     origin = None
@@ -58,7 +58,7 @@ def collect(path: Path, reference_component: int) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        from mavnav.plots import series_figure
+        from mavnav.logs.plots import series_figure
     except ImportError:
         print("mavnav plot needs matplotlib: pip install 'mavnav[plot]' (or .venv/bin/pip install matplotlib)",
               file=sys.stderr)

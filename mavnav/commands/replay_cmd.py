@@ -23,9 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from estimator.params import ParamError
     from mavnav.config import load_config, load_preset, preset_path
-    from mavnav.replay import replay
+    from mavnav.estimator.params import ParamError
+    from mavnav.logs.replay import replay
 
     try:
         config = load_config(args.config)
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.input.exists():
         print(f"error: {args.input}: no such file", file=sys.stderr)
         return 1
-    from drivers.clock import MonotonicClock
+    from mavnav.drivers.clock import MonotonicClock
 
     clock = MonotonicClock()
     t0 = clock.now_us()

@@ -6,16 +6,16 @@ import argparse
 import signal
 import sys
 
-from drivers.adis16407 import Adis16407, ImuError
-from drivers.clock import MonotonicClock
-from drivers.ls20031 import Ls20031
-from drivers.mb1242 import Mb1242
-from mavnav.app import build_bridge, wmm_declination
+from mavnav.bridge.app import build_bridge, wmm_declination
+from mavnav.bridge.codec import SigningError
+from mavnav.bridge.links import LinkError, open_link
+from mavnav.bridge.loop import EventLoop, RealWaiter
+from mavnav.bridge.runner import Navigator
 from mavnav.config import load_config
-from mavnav.loop import EventLoop, RealWaiter
-from mavnav.mavlink.codec import SigningError
-from mavnav.mavlink.links import LinkError, open_link
-from mavnav.runner import Navigator
+from mavnav.drivers.adis16407 import Adis16407, ImuError
+from mavnav.drivers.clock import MonotonicClock
+from mavnav.drivers.ls20031 import Ls20031
+from mavnav.drivers.mb1242 import Mb1242
 from mavnav.settings import ConfigError
 
 
@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def open_drivers(config, clock):
-    from drivers.linux import LinuxI2c, LinuxSpi, serial_opener
+    from mavnav.drivers.linux import LinuxI2c, LinuxSpi, serial_opener
 
     imu = Adis16407(LinuxSpi(config.imu.spi_device, config.imu.spi_speed_hz), clock, config.imu.gyro_range_dps)
     imu.start()
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
               args.status_every)
     recorder = None
     if args.record:
-        from mavnav.recorder import Recorder
+        from mavnav.logs.recorder import Recorder
 
         recorder = Recorder(bridge, args.record, clock)
     for sig in (signal.SIGINT, signal.SIGTERM):

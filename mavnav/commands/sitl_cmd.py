@@ -34,11 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavnav.compare import format_table
+    from mavnav.bridge.codec import SigningError
+    from mavnav.bridge.links import LinkError
     from mavnav.config import load_config
-    from mavnav.mavlink.codec import SigningError
-    from mavnav.mavlink.links import LinkError
-    from sitl.runner import SitlOptions, SitlRun
+    from mavnav.logs.compare import format_table
+    from mavnav.sitl.runner import SitlOptions, SitlRun
 
     try:
         config = load_config(args.config)

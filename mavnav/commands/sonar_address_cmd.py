@@ -10,9 +10,9 @@ import argparse
 import sys
 from collections.abc import Callable
 
-from drivers.clock import MonotonicClock
-from drivers.mb1242 import Mb1242, check_new_address
 from mavnav.config import load_config
+from mavnav.drivers.clock import MonotonicClock
+from mavnav.drivers.mb1242 import Mb1242, check_new_address
 from mavnav.settings import ConfigError
 
 
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace, open_bus: Callable | None = None, ask: Callabl
         print("not changed")
         return 1
     if open_bus is None:
-        from drivers.linux import LinuxI2c
+        from mavnav.drivers.linux import LinuxI2c
 
         open_bus = LinuxI2c
     try:

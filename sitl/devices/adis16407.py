@@ -1,4 +1,4 @@
-"""Register-level fake ADIS16407 implementing :class:`drivers.buses.SpiBus`.
+"""Register-level fake ADIS16407 implementing :class:`mavnav.drivers.buses.SpiBus`.
 
 It speaks the chip's SPI protocol: pipelined 16-bit reads (the value of the register addressed
 in one frame comes back in the next), byte write frames, PROD_ID 0x4017, soft reset through
@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import math
 
-from drivers import adis16407 as chip
-from drivers.buses import BusProtocolError
-from drivers.clock import Clock
+from mavnav.drivers import adis16407 as chip
+from mavnav.drivers.buses import BusProtocolError
+from mavnav.drivers.clock import Clock
 
 WRITABLE = {chip.MSC_CTRL, chip.MSC_CTRL + 1, chip.SMPL_PRD, chip.SMPL_PRD + 1, chip.SENS_AVG,
             chip.SENS_AVG + 1, chip.GLOB_CMD, chip.GLOB_CMD + 1}

@@ -8,7 +8,7 @@ them; what it sends is noise to a host at the wrong baud. Output is limited by t
 power. The fix comes from the caller (:meth:`set_fix`).
 
 Two transports carry its bytes: :class:`FakeSerialLink` (in memory, the driver's SerialOpener)
-and :class:`sitl.devices.pty_link.PtyLink` (a real pty pair for pyserial).
+and :class:`mavnav.sitl.devices.pty_link.PtyLink` (a real pty pair for pyserial).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from __future__ import annotations
 import errno
 from dataclasses import dataclass
 
-from drivers import nmea
-from drivers.clock import Clock
+from mavnav.drivers import nmea
+from mavnav.drivers.clock import Clock
 
 BOOT_BAUD = 9600
 OUTPUT_QUEUE_BYTES = 4096

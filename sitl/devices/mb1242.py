@@ -1,4 +1,4 @@
-"""Register-level fake MB1242 implementing :class:`drivers.buses.I2cBus`.
+"""Register-level fake MB1242 implementing :class:`mavnav.drivers.buses.I2cBus`.
 
 A write of 0x51 starts ranging; the result is ready ``ranging_us`` later. While ranging it NACKs
 every transaction (OSError EREMOTEIO, as on the Odroid's I2C controller; ENXIO on others). A
@@ -13,9 +13,9 @@ import errno
 import math
 import random
 
-from drivers.buses import BusProtocolError
-from drivers.clock import Clock
-from drivers.mb1242 import ADDRESS_UNLOCK, INVALID_ADDRESSES_8BIT, RANGE_COMMAND
+from mavnav.drivers.buses import BusProtocolError
+from mavnav.drivers.clock import Clock
+from mavnav.drivers.mb1242 import ADDRESS_UNLOCK, INVALID_ADDRESSES_8BIT, RANGE_COMMAND
 
 RANGING_US = 70_000     # the sensor is busy ~70 ms; the driver waits ≥ 80 ms
 

@@ -4,11 +4,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers import adis16407 as chip
-from drivers.adis16407 import Adis16407, ImuError, decode, register_value, write_frames
-from drivers.buses import BusProtocolError
-from drivers.clock import SteppedClock
-from sitl.devices.adis16407 import FakeAdis16407
+from mavnav.drivers import adis16407 as chip
+from mavnav.drivers.adis16407 import Adis16407, ImuError, decode, register_value, write_frames
+from mavnav.drivers.buses import BusProtocolError
+from mavnav.drivers.clock import SteppedClock
+from mavnav.sitl.devices.adis16407 import FakeAdis16407
 
 G = 9.80665
 

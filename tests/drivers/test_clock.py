@@ -1,6 +1,6 @@
 import pytest
 
-from drivers.clock import MonotonicClock, SteppedClock
+from mavnav.drivers.clock import MonotonicClock, SteppedClock
 
 
 def test_stepped_clock_moves_only_when_told():

@@ -4,12 +4,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers import nmea
-from drivers.clock import SteppedClock
-from drivers.linux import DeviceError, serial_opener
-from drivers.ls20031 import Ls20031
-from sitl.devices.ls20031 import FakeLs20031, FakeSerialLink, TrueFix
-from sitl.devices.pty_link import PtyLink
+from mavnav.drivers import nmea
+from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.linux import DeviceError, serial_opener
+from mavnav.drivers.ls20031 import Ls20031
+from mavnav.sitl.devices.ls20031 import FakeLs20031, FakeSerialLink, TrueFix
+from mavnav.sitl.devices.pty_link import PtyLink
 
 
 def make(**kwargs):

@@ -3,10 +3,10 @@ import math
 
 import pytest
 
-from drivers.buses import BusProtocolError
-from drivers.clock import SteppedClock
-from drivers.mb1242 import Mb1242, check_new_address
-from sitl.devices.mb1242 import FakeMb1242
+from mavnav.drivers.buses import BusProtocolError
+from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.mb1242 import Mb1242, check_new_address
+from mavnav.sitl.devices.mb1242 import FakeMb1242
 
 
 def make(**kwargs):

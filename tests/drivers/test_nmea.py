@@ -1,6 +1,6 @@
 import pytest
 
-from drivers import nmea
+from mavnav.drivers import nmea
 
 
 def test_pmtk_sentences_byte_for_byte():

@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from estimator.ekf import Ekf, EkfOptions, InitialSigmas
-from estimator.params import FilterParams, ParamError, param_schema
-from estimator.quaternion import euler_from_quat, quat_from_euler
+from mavnav.estimator.ekf import Ekf, EkfOptions, InitialSigmas
+from mavnav.estimator.params import FilterParams, ParamError, param_schema
+from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler
 from tests.estimator.helpers import DT, REST_ACCEL, assert_spd
 
 MODELS = ["thesis", "bias"]

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from estimator.gate import _chi2_cdf, chi2_threshold
+from mavnav.estimator.gate import _chi2_cdf, chi2_threshold
 
 
 def test_thresholds():

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from estimator import kalman
-from estimator.small_gain import gain_terms
+from mavnav.estimator import kalman
+from mavnav.estimator.small_gain import gain_terms
 
 
 def random_problem(seed: int, n: int, m: int):

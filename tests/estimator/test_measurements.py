@@ -5,11 +5,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from estimator.alignment import align, level_from_accel
-from estimator.geodesy import GeoOrigin, geodetic_to_ned, ned_to_geodetic
-from estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
-from estimator.params import FilterParams
-from estimator.quaternion import euler_from_quat, quat_from_euler, quat_to_dcm, yaw_from_quat
+from mavnav.estimator.alignment import align, level_from_accel
+from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned, ned_to_geodetic
+from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
+from mavnav.estimator.params import FilterParams
+from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler, quat_to_dcm, yaw_from_quat
 from tests.estimator.helpers import G, numeric_jacobian, random_state
 
 MODELS = {

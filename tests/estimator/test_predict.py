@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from estimator.predict import Propagator, process_noise_diag, propagate, propagate_state_and_jacobians
-from estimator.quaternion import euler_from_quat, quat_from_euler
-from estimator.state import BIAS, THESIS
+from mavnav.estimator.predict import Propagator, process_noise_diag, propagate, propagate_state_and_jacobians
+from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler
+from mavnav.estimator.state import BIAS, THESIS
 from tests.estimator.helpers import DT, REST_ACCEL, G, numeric_jacobian, random_state
 
 LAYOUTS = [THESIS, BIAS]

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from estimator.quaternion import (
+from mavnav.estimator.quaternion import (
     delta_quat,
     euler_from_quat,
     euler_jacobian,

@@ -3,8 +3,8 @@ import shutil
 
 import pytest
 
-from estimator.params import FilterParams
 from mavnav.config import load_config, load_preset
+from mavnav.estimator.params import FilterParams
 from mavnav.settings import ConfigError
 
 SHIPPED = ("hardware.toml", "sitl.toml")

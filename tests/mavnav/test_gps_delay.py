@@ -4,9 +4,9 @@
 import numpy as np
 import pytest
 
-from drivers.samples import GpsFix, ImuSample
-from estimator.ekf import Ekf, EkfOptions
-from estimator.geodesy import GeoOrigin, ned_to_geodetic
+from mavnav.drivers.samples import GpsFix, ImuSample
+from mavnav.estimator.ekf import Ekf, EkfOptions
+from mavnav.estimator.geodesy import GeoOrigin, ned_to_geodetic
 from mavnav.pipeline import Pipeline, PipelineOptions
 from mavnav.state_history import StateHistory
 

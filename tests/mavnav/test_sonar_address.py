@@ -1,8 +1,8 @@
 import argparse
 
-from drivers.clock import SteppedClock
 from mavnav.commands import sonar_address_cmd
-from sitl.devices.mb1242 import FakeMb1242
+from mavnav.drivers.clock import SteppedClock
+from mavnav.sitl.devices.mb1242 import FakeMb1242
 
 
 def args(repo, new, yes=False):

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from mavnav.config import load_config
-from sitl.runner import SitlOptions, SitlRun
-from tests.mavnav.mavlink.harness import config_copy
+from mavnav.sitl.runner import SitlOptions, SitlRun
+from tests.mavnav.bridge.harness import config_copy
 
 
 @dataclass

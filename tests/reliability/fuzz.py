@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import random
 
-from drivers import nmea
-from drivers.clock import SteppedClock
-from drivers.ls20031 import Ls20031
-from sitl.devices.ls20031 import FakeLs20031, FakeSerialLink, TrueFix, format_epoch
+from mavnav.drivers import nmea
+from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.ls20031 import Ls20031
+from mavnav.sitl.devices.ls20031 import FakeLs20031, FakeSerialLink, TrueFix, format_epoch
 
 MUTATIONS = ("flip", "truncate", "insert", "delete", "swap_fields", "random", "garbage_prefix", "drop_star")
 
@@ -146,8 +146,8 @@ def junk_over_tcp(total_bytes: int, seconds: float = 4.0, seed: int = 6) -> dict
     import tempfile
     from pathlib import Path
 
-    from mavnav.mavlink.links import TcpLink, parse_url
-    from tests.mavnav.mavlink.harness import drive, make_bridge
+    from mavnav.bridge.links import TcpLink, parse_url
+    from tests.mavnav.bridge.harness import drive, make_bridge
 
     rng = random.Random(seed)
     server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -188,8 +188,8 @@ def run_param_storm(gcs, bridge, clock, messages: int, seed: int = 4) -> dict:
     """Send a storm from ``gcs``; every 20 messages, count parameters the filter holds outside the schema."""
     import math
 
-    from estimator.params import get_value, param_schema
-    from tests.mavnav.mavlink.harness import drive
+    from mavnav.estimator.params import get_value, param_schema
+    from tests.mavnav.bridge.harness import drive
 
     rng = random.Random(seed)
     specs = list(param_schema())

@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from mavnav.config import load_config
-from sitl.runner import SitlOptions, SitlRun
-from tests.mavnav.mavlink.harness import config_copy
+from mavnav.sitl.runner import SitlOptions, SitlRun
+from tests.mavnav.bridge.harness import config_copy
 
 
 def rss_mb() -> float:

@@ -10,8 +10,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from mavnav.mavlink.param_store import load_values
-from mavnav.tlog import read_tlog
+from mavnav.bridge.param_store import load_values
+from mavnav.logs.tlog import read_tlog
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -33,7 +33,7 @@ def kill_params_writer(tmp: Path, trials: int, seed: int = 1) -> dict:
     path = tmp / "params.toml"
     code = textwrap.dedent(f"""
         import itertools
-        from mavnav.mavlink.param_store import save_values
+        from mavnav.bridge.param_store import save_values
         for i in itertools.count():
             save_values({str(path)!r}, {{"EKF_GPS_XY_SIG": 1.0 + i % 7, "EKF_SONAR_SIG": 0.01 * (1 + i % 5)}})
     """)

@@ -6,8 +6,8 @@ import random
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavnav.mavlink.codec import write_signing_key
-from tests.mavnav.mavlink.harness import drive, gcs_bridge
+from mavnav.bridge.codec import write_signing_key
+from tests.mavnav.bridge.harness import drive, gcs_bridge
 from tests.reliability.fuzz import fuzz_gps, mavlink_junk, run_param_storm
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32

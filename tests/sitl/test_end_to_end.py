@@ -6,8 +6,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.config import load_config
-from sitl.runner import SitlOptions, SitlRun
-from tests.mavnav.mavlink.harness import config_copy
+from mavnav.sitl.runner import SitlOptions, SitlRun
+from tests.mavnav.bridge.harness import config_copy
 
 
 def run(tmp_path, scenario, duration, seed=3, replace=None, before=None):

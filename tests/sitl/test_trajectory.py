@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from estimator.quaternion import delta_quat, quat_multiply, quat_to_dcm
-from sitl.trajectory import scenario
+from mavnav.estimator.quaternion import delta_quat, quat_multiply, quat_to_dcm
+from mavnav.sitl.trajectory import scenario
 
 
 @pytest.mark.parametrize("name,seconds", [("hover", 30.0), ("box", 60.0), ("circle", 40.0)])

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator.quaternion import euler_from_quat, quat_to_dcm
-from mavnav.tlog import read_tlog
+from mavnav.estimator.quaternion import euler_from_quat, quat_to_dcm
+from mavnav.logs.tlog import read_tlog
 
 OUR_COMPONENTS = (191, 197)
 

@@ -16,12 +16,12 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from drivers import adis16407 as chip
-from drivers.clock import SteppedClock
-from drivers.samples import GpsFix, ImuSample, RangeSample
-from mavnav.app import build_bridge, wmm_declination
+from mavnav.bridge.app import build_bridge, wmm_declination
 from mavnav.config import Config
-from mavnav.tlog import TlogWriter, read_sensors
+from mavnav.drivers import adis16407 as chip
+from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.logs.tlog import TlogWriter, read_sensors
 
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
 

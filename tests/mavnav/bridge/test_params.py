@@ -9,9 +9,9 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from estimator.params import param_schema
-from mavnav.mavlink.param_store import load_values
-from tests.mavnav.mavlink.harness import drive, gcs_bridge, make_bridge
+from mavnav.bridge.param_store import load_values
+from mavnav.estimator.params import param_schema
+from tests.mavnav.bridge.harness import drive, gcs_bridge, make_bridge
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 COUNT = len(param_schema()) + 2
@@ -121,7 +121,7 @@ def test_kill_9_during_writes_leaves_a_readable_file(tmp_path):
     path = tmp_path / "params.toml"
     writer = textwrap.dedent(f"""
         import itertools
-        from mavnav.mavlink.param_store import save_values
+        from mavnav.bridge.param_store import save_values
         for i in itertools.count():
             save_values({str(path)!r}, {{"EKF_GPS_XY_SIG": 1.0 + i % 7, "EKF_SONAR_SIG": 0.01 * (1 + i % 5)}})
     """)

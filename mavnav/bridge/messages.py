@@ -15,9 +15,9 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from estimator.ekf import Ekf
-from estimator.quaternion import quat_to_dcm
-from mavnav.mavlink import convert
+from mavnav.bridge import convert
+from mavnav.estimator.ekf import Ekf
+from mavnav.estimator.quaternion import quat_to_dcm
 
 FRAMES = {"LOCAL_FRD": mavlink2.MAV_FRAME_LOCAL_FRD, "LOCAL_NED": mavlink2.MAV_FRAME_LOCAL_NED}
 PROFILE_FRAME = {"ardupilot": "LOCAL_FRD", "px4": "LOCAL_NED"}

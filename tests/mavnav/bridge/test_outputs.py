@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.mavnav.mavlink.harness import drive, gcs_bridge
+from tests.mavnav.bridge.harness import drive, gcs_bridge
 
 
 @pytest.fixture
@@ -61,11 +61,11 @@ def test_velocity_is_sent_in_the_body_frame(gcs_and_bridge):
     gcs, clock, config, bridge = gcs_and_bridge
     drive(bridge, clock, 1.5, peers=[gcs])
     ekf = bridge.ekf
-    from estimator.quaternion import quat_from_euler
+    from mavnav.estimator.quaternion import quat_from_euler
     ekf.x = ekf.x.copy()
     ekf.x[3:6] = [1.0, 0.0, 0.0]                                      # north at 1 m/s
     ekf.x[6:10] = quat_from_euler(0.0, 0.0, math.pi / 2)              # facing east
-    from mavnav.mavlink import messages
+    from mavnav.bridge import messages
     msg = messages.odometry(ekf, 0, 20, 3, 50)
     np.testing.assert_allclose([msg.vx, msg.vy, msg.vz], [0.0, -1.0, 0.0], atol=1e-6)   # north is body left
 
@@ -73,7 +73,7 @@ def test_velocity_is_sent_in_the_body_frame(gcs_and_bridge):
 def test_sensor_loss_is_announced_and_heartbeat_goes_critical(gcs_and_bridge):
     gcs, clock, config, bridge = gcs_and_bridge
     drive(bridge, clock, 2.0, peers=[gcs])
-    from tests.mavnav.mavlink.harness import rest_imu
+    from tests.mavnav.bridge.harness import rest_imu
     # GPS silent for 4 s while the IMU runs: GPS lost, CRITICAL, quality drops
     t0 = clock.now_us()
     for k in range(1, round(4 * 819.2)):

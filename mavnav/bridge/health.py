@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from estimator.ekf import Ekf
+from mavnav.estimator.ekf import Ekf
 
 TIMEOUTS_US = {"imu": 100_000, "gps": 2_000_000, "sonar": 1_000_000}
 REQUIRED = ("imu", "gps")

@@ -16,13 +16,13 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from drivers.clock import Clock
-from drivers.samples import GpsFix, ImuSample, RangeSample
-from estimator.params import ParamError, ParamSpec, get_value, param_schema
-from mavnav.health import Health
-from mavnav.mavlink import messages
-from mavnav.mavlink.codec import Codec
-from mavnav.mavlink.params import ParamServer
+from mavnav.bridge import messages
+from mavnav.bridge.codec import Codec
+from mavnav.bridge.health import Health
+from mavnav.bridge.param_protocol import ParamServer
+from mavnav.drivers.clock import Clock
+from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.estimator.params import ParamError, ParamSpec, get_value, param_schema
 from mavnav.pipeline import Pipeline
 
 STATUSTEXT_PERIOD_US = 500_000

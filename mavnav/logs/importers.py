@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from estimator.quaternion import quat_from_euler
-from mavnav.tlog import TlogWriter
+from mavnav.estimator.quaternion import quat_from_euler
+from mavnav.logs.tlog import TlogWriter
 
 FRESH_IMU, FRESH_MAG, FRESH_BARO, FRESH_TEMP = 0x003F, 0x01C0, 0x0200, 0x1000
 

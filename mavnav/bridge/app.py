@@ -10,15 +10,15 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from drivers.clock import Clock, wall_time_us
-from estimator.ekf import Ekf, EkfOptions
-from estimator.geodesy import GeoOrigin
-from estimator.params import ParamError, param_schema
-from mavnav.bridge import Bridge, BridgeOptions
+from mavnav.bridge import messages
+from mavnav.bridge.bridge import Bridge, BridgeOptions
+from mavnav.bridge.codec import Codec, load_signing_key
+from mavnav.bridge.param_store import load_values, save_values
 from mavnav.config import Config, load_preset, preset_path, resolve_path
-from mavnav.mavlink import messages
-from mavnav.mavlink.codec import Codec, load_signing_key
-from mavnav.mavlink.param_store import load_values, save_values
+from mavnav.drivers.clock import Clock, wall_time_us
+from mavnav.estimator.ekf import Ekf, EkfOptions
+from mavnav.estimator.geodesy import GeoOrigin
+from mavnav.estimator.params import ParamError, param_schema
 from mavnav.pipeline import Pipeline, PipelineOptions
 from mavnav.settings import ConfigError
 

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from mavnav.allan import allan_deviation, preset_text, slope
+from mavnav.logs.allan import allan_deviation, preset_text, slope
 
 
 def test_white_noise_density_is_recovered_within_5_percent():

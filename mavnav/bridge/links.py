@@ -17,7 +17,7 @@ import errno
 import socket
 from dataclasses import dataclass
 
-from drivers.linux import open_serial
+from mavnav.drivers.linux import open_serial
 
 PEER_TIMEOUT_US = 10_000_000
 TCP_RETRY_US = 1_000_000

@@ -4,9 +4,9 @@ import random
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavnav.mavlink.codec import SigningError, load_signing_key, write_signing_key
-from mavnav.mavlink.links import LinkError, UdpLink, parse_url
-from tests.mavnav.mavlink.harness import Peer, drive, free_udp_port, is_signed, make_bridge
+from mavnav.bridge.codec import SigningError, load_signing_key, write_signing_key
+from mavnav.bridge.links import LinkError, UdpLink, parse_url
+from tests.mavnav.bridge.harness import Peer, drive, free_udp_port, is_signed, make_bridge
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 
@@ -116,7 +116,7 @@ def test_tcp_client_link_connects_and_reconnects(tmp_path):
     import socket
     import time
 
-    from mavnav.mavlink.links import TcpLink
+    from mavnav.bridge.links import TcpLink
     server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     server.bind(("127.0.0.1", 0))
@@ -167,7 +167,7 @@ def test_optional_raw_streams_for_a_gcs(tmp_path):
 def test_gate_rejection_is_announced_once(tmp_path):
     peer, link, clock, bridge = bridged(tmp_path)
     drive(bridge, clock, 2.0, peers=[peer])
-    from tests.mavnav.mavlink.harness import fix_at
+    from tests.mavnav.bridge.harness import fix_at
     jumped = fix_at(clock.now_us())
     from dataclasses import replace as dc_replace
     for _ in range(5):

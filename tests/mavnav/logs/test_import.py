@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from mavnav.compare import differences, estimate_track, reference_track
 from mavnav.config import load_config
-from mavnav.importers import import_log
-from mavnav.replay import replay
-from mavnav.tlog import read_tlog
-from tests.mavnav.mavlink.harness import config_copy
+from mavnav.logs.compare import differences, estimate_track, reference_track
+from mavnav.logs.importers import import_log
+from mavnav.logs.replay import replay
+from mavnav.logs.tlog import read_tlog
+from tests.mavnav.bridge.harness import config_copy
 
 
 def messages(path, kind):

@@ -14,7 +14,7 @@ import itertools
 import selectors
 from collections.abc import Callable
 
-from drivers.clock import MonotonicClock, SteppedClock
+from mavnav.drivers.clock import MonotonicClock, SteppedClock
 
 
 class RealWaiter:

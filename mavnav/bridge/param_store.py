@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from pathlib import Path
+
+import tomllib
 
 from mavnav.settings import ConfigError
 

@@ -3,10 +3,10 @@ import os
 import pytest
 
 from mavnav.config import load_config
-from mavnav.replay import replay
-from mavnav.tlog import PREFIX, TlogWriter, read_tlog
-from sitl.runner import SitlOptions, SitlRun
-from tests.mavnav.mavlink.harness import config_copy
+from mavnav.logs.replay import replay
+from mavnav.logs.tlog import PREFIX, TlogWriter, read_tlog
+from mavnav.sitl.runner import SitlOptions, SitlRun
+from tests.mavnav.bridge.harness import config_copy
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -79,7 +79,7 @@ def test_writer_flushes_every_second_of_stamps(tmp_path):
 
 
 def test_compare_on_identical_inputs_reports_zero_and_against_truth_is_small(recorded, tmp_path):
-    from mavnav.compare import differences, estimate_track, reference_track
+    from mavnav.logs.compare import differences, estimate_track, reference_track
     _, live = recorded
     same, _ = differences(estimate_track(live), estimate_track(live))
     assert all(rms == 0.0 and mx == 0.0 for rms, mx in same.values())

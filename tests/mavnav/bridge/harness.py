@@ -14,11 +14,11 @@ os.environ.setdefault("MAVLINK20", "1")   # mavutil picks the protocol at import
 
 from pymavlink import mavutil  # noqa: E402
 
-from drivers.clock import SteppedClock  # noqa: E402
-from drivers.samples import GpsFix, ImuSample, RangeSample  # noqa: E402
-from mavnav.app import build_bridge  # noqa: E402
+from mavnav.bridge.app import build_bridge  # noqa: E402
+from mavnav.bridge.links import UdpLink, parse_url  # noqa: E402
 from mavnav.config import load_config  # noqa: E402
-from mavnav.mavlink.links import UdpLink, parse_url  # noqa: E402
+from mavnav.drivers.clock import SteppedClock  # noqa: E402
+from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 G = 9.80665

@@ -15,8 +15,8 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavnav.bridge import Bridge
-from mavnav.loop import EventLoop
+from mavnav.bridge.bridge import Bridge
+from mavnav.bridge.loop import EventLoop
 
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mavnav.mavlink import messages
-from mavnav.tlog import TlogWriter
+from mavnav.bridge import messages
+from mavnav.logs.tlog import TlogWriter
 
 
 class Recorder:

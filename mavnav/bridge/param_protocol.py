@@ -20,8 +20,8 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from estimator.params import ParamError, ParamSpec, check_value
-from mavnav.mavlink import convert, messages
+from mavnav.bridge import convert, messages
+from mavnav.estimator.params import ParamError, ParamSpec, check_value
 
 PACE_US = 2_000
 
