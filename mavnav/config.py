@@ -14,10 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-import tomllib
-
 from mavnav.estimator.params import FilterParams, ParamError, param_schema, sigma_from_density, with_changes
 from mavnav.settings import ConfigError, build, setting
+from mavnav.toml import tomllib
 
 GPS_BAUDS = (4800, 9600, 14400, 19200, 38400, 57600, 115200)
 

@@ -20,7 +20,7 @@ from pathlib import Path
 PACKAGES = ("mavnav", "drivers", "estimator", "sitl")
 SITL_ALLOWED = ("mavnav/commands/sitl_cmd.py",)
 IO_MODULES = ("serial", "socket", "spidev", "smbus2", "pymavlink", "selectors", "asyncio", "subprocess",
-              "time", "os", "io", "pathlib", "tomllib")
+              "time", "os", "io", "pathlib", "tomllib", "tomli")
 DEVICE_MODULES = ("spidev", "smbus2", "serial")
 APPLICATION = ("mavnav", "bridge", "logs")
 UNINSTALLED = ("drivers", "estimator", "sitl")

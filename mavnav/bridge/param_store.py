@@ -12,9 +12,8 @@ import math
 import os
 from pathlib import Path
 
-import tomllib
-
 from mavnav.settings import ConfigError
+from mavnav.toml import tomllib
 
 
 def load_values(path: str | Path) -> dict[str, float]:
