@@ -10,7 +10,8 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
-from pathlib import Path
+
+from mavnav import __version__
 
 # name -> (module in mavnav.commands or None while not built yet, one-line help)
 COMMANDS: dict[str, tuple[str | None, str]] = {
@@ -27,16 +28,29 @@ COMMANDS: dict[str, tuple[str | None, str]] = {
 }
 
 
-def default_config_dir() -> Path:
-    """``./config`` if it exists, else the config folder of the source tree mavnav runs from."""
-    here = Path.cwd() / "config"
-    return here if here.is_dir() else Path(__file__).resolve().parents[1] / "config"
+# top-level module of an optional dependency -> the extra that installs it
+EXTRA_OF_MODULE = {"pyulog": "logs", "allantools": "logs", "scipy": "logs", "matplotlib": "plot",
+                   "distributed": "cluster", "dask": "cluster", "gpiod": "gpio"}
+
+
+def add_config_argument(parser: argparse.ArgumentParser, shipped: str) -> None:
+    """``--config FILE``: a path, or the name of a shipped config (default: the shipped ``shipped``)."""
+    from mavnav.paths import find_config, packaged_config
+
+    parser.add_argument("--config", type=find_config, default=packaged_config(shipped), metavar="FILE",
+                        help=f"config file, or the name of a shipped one (default: the shipped {shipped})")
+
+
+def missing_extra(exc: ModuleNotFoundError) -> str | None:
+    """The extra to install for a missing optional dependency, or None if ``exc`` is not one."""
+    return EXTRA_OF_MODULE.get((exc.name or "").split(".")[0])
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mavnav", description="MAVLink companion-computer navigation bridge (drivers -> EKF -> autopilot)"
     )
+    parser.add_argument("--version", action="version", version=f"mavnav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -57,4 +71,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if module is None:
         print(f"mavnav {args.command}: not implemented yet", file=sys.stderr)
         return 2
-    return int(importlib.import_module(f"mavnav.commands.{module}").run(args) or 0)
+    try:
+        return int(importlib.import_module(f"mavnav.commands.{module}").run(args) or 0)
+    except ModuleNotFoundError as exc:
+        extra = missing_extra(exc)
+        if extra is None:
+            raise
+        print(f"mavnav {args.command}: needs {exc.name}, an optional dependency: pip install 'mavnav[{extra}]'",
+              file=sys.stderr)
+        return 2

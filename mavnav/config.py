@@ -3,10 +3,13 @@
 One file describes one installation (``config/hardware.toml`` for the Odroid-XU4,
 ``config/sitl.toml`` for simulation). Sections: ``[imu]``, ``[gps]``, ``[sonar]``,
 ``[estimator]``, ``[mavlink]`` and ``[sitl]``; a missing section or key takes the default shown
-by ``mavnav config check``. Relative paths (noise presets, params file, signing key) are
-relative to the directory of the config file, so a config folder can be copied as a whole.
+by ``mavnav config check``. Relative paths (noise presets, signing key) are relative to the
+directory of the config file, so a config folder can be copied as a whole.
 
-Noise presets live in ``<config dir>/noise/<name>.toml`` and are named by ``estimator.preset``.
+Noise presets are named by ``estimator.preset``: ``<config dir>/noise/<name>.toml`` if that file
+exists, else the shipped preset of that name. The parameter file (``mavlink.params_file``) is
+run-time state: a relative name is in the state folder (:func:`mavnav.paths.state_dir`), never
+next to the config or in the package.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from mavnav.estimator.params import FilterParams, ParamError, param_schema, sigma_from_density, with_changes
+from mavnav.paths import packaged_config_dir, state_dir
 from mavnav.settings import ConfigError, build, setting
 from mavnav.toml import tomllib
 
@@ -73,7 +77,7 @@ class OriginConfig:
 @dataclass(frozen=True)
 class EstimatorConfig:
     model: str = setting("bias", choices=("thesis", "bias"))
-    preset: str = setting("allan-density", doc="file noise/<preset>.toml next to this config")
+    preset: str = setting("allan-density", doc="noise/<preset>.toml next to this config, else the shipped one")
     gate: bool = setting(True, doc="chi-square innovation gate; false reproduces the thesis")
     update_attitude: bool = setting(True, doc="false: position/velocity updates leave q alone (§4.4.1)")
     declination_deg: float = setting(0.0, min=-180.0, max=180.0, unit="deg")
@@ -98,7 +102,8 @@ class MavlinkConfig:
     raw_imu_rate_hz: float = setting(0.0, min=0.0, max=819.2, unit="Hz", doc="HIGHRES_IMU stream for a GCS; 0 off")
     raw_gps: bool = setting(False, doc="GPS_RAW_INT for every fix (for a GCS)")
     estimator_type: str = setting("VIO", choices=("VIO", "VISION", "NAIVE", "MOCAP", "LIDAR"))
-    params_file: str = setting("params.toml")
+    params_file: str = setting("params.toml", doc="parameters changed by PARAM_SET; relative: in the state folder "
+                                                  "($MAVNAV_STATE_DIR, systemd StateDirectory, $XDG_STATE_HOME/mavnav)")
     signing_key_file: str = setting("", doc="32-byte key or passphrase file (mode 0600); empty: no signing")
     signing_allow_radio: bool = setting(True, doc="with signing: still accept unsigned HEARTBEAT/RADIO_STATUS")
     status_rate_hz: float = setting(10.0, min=1.0, max=100.0, unit="Hz", doc="health/heartbeat timer rate")
@@ -163,7 +168,18 @@ def resolve_path(config: Config, name: str) -> Path:
 
 
 def preset_path(config: Config) -> Path:
-    return resolve_path(config, f"noise/{config.estimator.preset}.toml")
+    """The noise preset file: next to the config if there, else the shipped one (which the loader
+    reports as missing if it is not shipped either)."""
+    name = f"noise/{config.estimator.preset}.toml"
+    local = resolve_path(config, name)
+    shipped = packaged_config_dir() / name
+    return local if local.is_file() or not shipped.is_file() else shipped
+
+
+def params_path(config: Config, state: Path | None = None) -> Path:
+    """The live parameter file: ``mavlink.params_file`` in the state folder (or as given if absolute)."""
+    p = Path(config.mavlink.params_file)
+    return p if p.is_absolute() else (state_dir() if state is None else state) / p
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ import math
 import sys
 from array import array
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -49,6 +50,7 @@ class SitlOptions:
     status: bool = True
     record: str = ""              # .tlog: sensors, outputs and the truth (as component 1's reference)
     keep_messages: bool = True    # the fake autopilot keeps every message (off for long soaks)
+    params_file: Path | None = None  # the live parameter file (mavnav sitl); None: none (tests, benchmarks)
 
 
 class ErrorLog:
@@ -111,7 +113,7 @@ class SitlRun:
         def declination(lat, lon, alt):
             return earth.at(lat, lon, alt, MAGNETIC_EPOCH_YEAR).declination_rad
 
-        self.bridge = build_bridge(config, self.clock, self.links, declination)
+        self.bridge = build_bridge(config, self.clock, self.links, declination, options.params_file)
         c = config
         self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps)
         self.imu.start()                         # PROD_ID, reset (the stepped clock advances 300 ms), config

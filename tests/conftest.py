@@ -9,6 +9,15 @@ CONFIG_DIR = REPO / "config"
 SHARED_DATA = REPO.parent / "shared" / "data"
 
 
+@pytest.fixture(autouse=True)
+def state_dir(tmp_path, monkeypatch) -> Path:
+    """Every test (and every mavnav it starts) keeps its run-time state in its own tmp folder: nothing
+    is written to the user's state folder or the repository."""
+    path = tmp_path / "state"
+    monkeypatch.setenv("MAVNAV_STATE_DIR", str(path))
+    return path
+
+
 @pytest.fixture
 def repo() -> Path:
     return REPO

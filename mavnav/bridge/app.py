@@ -7,6 +7,8 @@ same drivers), so both run the same wiring.
 from __future__ import annotations
 
 import math
+import struct
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -18,7 +20,7 @@ from mavnav.config import Config, load_preset, preset_path, resolve_path
 from mavnav.drivers.clock import Clock, wall_time_us
 from mavnav.estimator.ekf import Ekf, EkfOptions
 from mavnav.estimator.geodesy import GeoOrigin
-from mavnav.estimator.params import ParamError, param_schema
+from mavnav.estimator.params import ParamError
 from mavnav.pipeline import Pipeline, PipelineOptions
 from mavnav.settings import ConfigError
 
@@ -69,24 +71,48 @@ def bridge_options(config: Config) -> BridgeOptions:
                          config.sonar.max_range_m, m.raw_imu_rate_hz, m.raw_gps)
 
 
-def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None, persist: bool = True) -> Bridge:
-    """The bridge with persisted parameters applied; a bad params file is a ConfigError.
+def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None, params_file: Path | None = None,
+                 persist: bool = True) -> Bridge:
+    """The bridge, with the parameter file ``params_file`` applied over the config and its preset.
 
-    ``persist=False`` (replay) reads the params file but never writes it.
+    The file holds only what PARAM_SET changed (:func:`overrides`), so a later preset or config
+    change still reaches every other parameter. ``params_file=None`` (offline tools without
+    ``--params``) reads and writes no file; ``persist=False`` reads it but never writes it. A bad
+    file is a :class:`ConfigError` naming it.
     """
     ekf = build_ekf(config)
     pipeline = build_pipeline(config, ekf, declination_fn)
-    params_path = resolve_path(config, config.mavlink.params_file)
-    bridge = Bridge(pipeline, build_codec(config), clock, bridge_options(config), links,
-                    persist=(lambda values: save_values(params_path, values)) if persist else None)
-    stored = load_values(params_path)
+    save = None
+    if params_file is not None and persist:
+        def save(values: dict[str, float]) -> None:
+            save_values(params_file, overrides(values, base))
+    bridge = Bridge(pipeline, build_codec(config), clock, bridge_options(config), links, persist=save)
+    base = bridge.params.values()
+    if params_file is not None:
+        apply_params_file(bridge, params_file)
+    return bridge
+
+
+def overrides(values: dict[str, float], base: dict[str, float]) -> dict[str, float]:
+    """The values that differ from ``base`` (config + preset) at MAVLink's float32 precision: what the
+    parameter file stores. A parameter set back to its base value leaves the file."""
+    return {name: v for name, v in values.items() if name not in base or _f32(v) != _f32(base[name])}
+
+
+def _f32(value: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
+def apply_params_file(bridge: Bridge, params_file: Path) -> dict[str, float]:
+    """Apply the stored values of ``params_file`` to ``bridge``; returns them."""
+    stored = load_values(params_file)
     known = {s.name for s in bridge.params.specs}
     for name, value in stored.items():
         if name not in known:
-            raise ConfigError(f"{params_path}: {name} = {value!r}: expected one of the parameters "
-                              f"({', '.join(s.name for s in param_schema())}, NAV_ODOM_HZ, NAV_ATT_HZ)")
+            raise ConfigError(f"{params_file}: {name} = {value!r}: expected one of the parameters "
+                              f"({', '.join(sorted(known))})")
     try:
         bridge.apply_params(stored)
     except ParamError as exc:
-        raise ConfigError(f"{params_path}: {exc}") from None
-    return bridge
+        raise ConfigError(f"{params_file}: {exc}") from None
+    return stored

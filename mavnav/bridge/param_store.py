@@ -35,8 +35,9 @@ def load_values(path: str | Path) -> dict[str, float]:
 
 def save_values(path: str | Path, values: dict[str, float]) -> None:
     path = Path(path)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)   # the state folder, on first save
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    text = "# mavnav parameters, written on every accepted PARAM_SET\n" + "".join(
+    text = "# mavnav: parameters changed by PARAM_SET (the rest come from the config and its preset)\n" + "".join(
         f"{name} = {float(value)!r}\n" for name, value in sorted(values.items()))
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     try:

@@ -1,15 +1,26 @@
-"""``mavnav params``: the parameter schema a ground station sees (name, unit, default, bounds)."""
+"""``mavnav params``: the parameters a ground station sees (name, unit, default, bounds);
+``--diff``: what the live parameter file overrides; ``--reset``: remove that file."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from mavnav.cli import add_config_argument
+
     parser.add_argument("--markdown", action="store_true", help="as a Markdown table")
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--diff", action="store_true",
+                      help="the values the parameter file (changed by PARAM_SET) holds, against config + preset")
+    what.add_argument("--reset", action="store_true", help="remove the parameter file: back to config + preset")
+    add_config_argument(parser, "hardware.toml")
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.diff or args.reset:
+        return diff_or_reset(args)
     from mavnav.bridge.bridge import BridgeOptions, output_specs
     from mavnav.estimator.params import param_schema
 
@@ -21,4 +32,32 @@ def run(args: argparse.Namespace) -> int:
         return 0
     for i, s in enumerate(specs):
         print(f"{i:2d} {s.name:16s} {s.default:<10.4g} [{s.min:g}, {s.max:g}] {s.unit:14s} {s.doc}")
+    return 0
+
+
+def diff_or_reset(args: argparse.Namespace) -> int:
+    from mavnav.bridge.app import build_bridge
+    from mavnav.bridge.param_store import load_values
+    from mavnav.config import load_config, params_path
+    from mavnav.drivers.clock import SteppedClock
+    from mavnav.settings import ConfigError
+
+    try:
+        config = load_config(args.config)
+        path = params_path(config)
+        stored = load_values(path)
+        base = build_bridge(config, SteppedClock(0), []).params.values()
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if args.reset:
+        if path.exists():
+            path.unlink()
+            print(f"removed {path} ({len(stored)} values): config + preset apply again")
+        else:
+            print(f"{path}: no parameter file, nothing to reset")
+        return 0
+    print(f"# {path}: {len(stored)} values over {args.config} and preset {config.estimator.preset}")
+    for name, value in sorted(stored.items()):
+        print(f"{name:16s} {value:<12.6g} (config + preset: {base.get(name, float('nan')):.6g})")
     return 0

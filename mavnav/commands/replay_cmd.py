@@ -11,14 +11,17 @@ from mavnav.settings import ConfigError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from mavnav.cli import default_config_dir
+    from mavnav.cli import add_config_argument
 
     parser.add_argument("input", type=Path)
     parser.add_argument("-o", "--output", type=Path, required=True)
-    parser.add_argument("--config", default=str(default_config_dir() / "sitl.toml"))
+    add_config_argument(parser, "sitl.toml")
     parser.add_argument("--model", choices=("thesis", "bias"))
     parser.add_argument("--preset", help="noise preset name (config/noise/NAME.toml)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a parameter, repeatable")
+    parser.add_argument("--params", type=Path, metavar="FILE",
+                        help="apply a parameter file (e.g. a vehicle's; read only). Without it no parameter "
+                             "file is read: a replay depends only on its inputs and flags")
     parser.add_argument("--sensor-component", type=int, help="use sensors from this component only")
 
 
@@ -54,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
     t0 = clock.now_us()
     try:
         result = replay(config, args.input, args.output, args.sensor_component, progress=sys.stderr.isatty(),
-                        changes=changes)
+                        changes=changes, params_file=args.params)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     except ParamError as exc:
         print(f"error: --set: {exc}", file=sys.stderr)
         return 1

@@ -11,7 +11,7 @@ from mavnav.bridge.codec import SigningError
 from mavnav.bridge.links import LinkError, open_link
 from mavnav.bridge.loop import EventLoop, RealWaiter
 from mavnav.bridge.runner import Navigator
-from mavnav.config import load_config
+from mavnav.config import load_config, params_path
 from mavnav.drivers.adis16407 import Adis16407, ImuError
 from mavnav.drivers.clock import MonotonicClock
 from mavnav.drivers.ls20031 import Ls20031
@@ -20,9 +20,9 @@ from mavnav.settings import ConfigError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from mavnav.cli import default_config_dir
+    from mavnav.cli import add_config_argument
 
-    parser.add_argument("--config", default=str(default_config_dir() / "hardware.toml"))
+    add_config_argument(parser, "hardware.toml")
     parser.add_argument("--status-every", type=float, default=0.0, metavar="S", help="print a status line every S s")
     parser.add_argument("--record", metavar="FILE.tlog", help="record sensors and outputs (see mavnav replay)")
 
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config)
         urls = [u for u in (config.mavlink.autopilot, config.mavlink.gcs) if u]
         links = [open_link(u) for u in urls]
-        bridge = build_bridge(config, clock, links, wmm_declination())
+        bridge = build_bridge(config, clock, links, wmm_declination(), params_path(config))
         imu, gps, sonar = open_drivers(config, clock)
     except (ConfigError, LinkError, SigningError, ImuError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

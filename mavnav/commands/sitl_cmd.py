@@ -20,9 +20,9 @@ def speedup(text: str) -> float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from mavnav.cli import default_config_dir
+    from mavnav.cli import add_config_argument
 
-    parser.add_argument("--config", default=str(default_config_dir() / "sitl.toml"))
+    add_config_argument(parser, "sitl.toml")
     parser.add_argument("--scenario", help="rest, rest-thesis, hover, box, circle, gps-outage (config: sitl.scenario)")
     parser.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's length)")
     parser.add_argument("--speedup", type=speedup, help="1 = real time, 'max' = as fast as possible")
@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from mavnav.bridge.codec import SigningError
     from mavnav.bridge.links import LinkError
-    from mavnav.config import load_config
+    from mavnav.config import load_config, params_path
     from mavnav.logs.compare import format_table
     from mavnav.sitl.runner import SitlOptions, SitlRun
 
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         options = SitlOptions(args.scenario or s.scenario, s.duration_s if args.duration is None else args.duration,
                               s.speedup if args.speedup is None else args.speedup,
                               s.seed if args.seed is None else args.seed, s.gcs if args.gcs is None else args.gcs,
-                              args.autopilot, not args.quiet, args.record)
+                              args.autopilot, not args.quiet, args.record, params_file=params_path(config))
         sim = SitlRun(config, options)
     except (ConfigError, LinkError, SigningError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -17,10 +17,10 @@ from mavnav.settings import ConfigError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from mavnav.cli import default_config_dir
+    from mavnav.cli import add_config_argument
 
     parser.add_argument("new", type=lambda s: int(s, 0), help="new 8-bit address: even, not 0, 80, 164 or 170")
-    parser.add_argument("--config", default=str(default_config_dir() / "hardware.toml"))
+    add_config_argument(parser, "hardware.toml")
     parser.add_argument("--yes", action="store_true", help="do not ask for confirmation")
 
 

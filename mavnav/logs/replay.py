@@ -87,10 +87,12 @@ class ReplayResult:
 
 
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
-           changes: dict[str, float] | None = None):
+           changes: dict[str, float] | None = None, params_file: Path | None = None):
     """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.
 
-    ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET.
+    ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET, applied after the
+    parameter file ``params_file`` (read, never written). Without it the replay depends only on its
+    inputs, the config and ``changes``: the live parameter file of ``mavnav run``/``sitl`` is never read.
     """
     clock = SteppedClock(0)
     rate = imu_rate_hz(src)
@@ -99,7 +101,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
         config = replace(config, imu=replace(config.imu, sample_rate_hz=min(819.2, round(rate, 1))))
     declination = recorded_declination(src)
     bridge = build_bridge(config, clock, [], declination_fn=None if declination is not None else wmm_declination(),
-                          persist=False)
+                          params_file=params_file, persist=False)
     if declination is not None:      # the live run's (e.g. from the WMM at its first fix)
         bridge.pipeline.options.declination_rad = declination
     if changes:

@@ -16,7 +16,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from mavnav.bridge.app import build_bridge  # noqa: E402
 from mavnav.bridge.links import UdpLink, parse_url  # noqa: E402
-from mavnav.config import load_config  # noqa: E402
+from mavnav.config import load_config, params_path  # noqa: E402
 from mavnav.drivers.clock import SteppedClock  # noqa: E402
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample  # noqa: E402
 
@@ -83,7 +83,7 @@ class Peer:
 def make_bridge(tmp_path: Path, links: list, replace: dict[str, str] | None = None):
     clock = SteppedClock(10_000_000)
     config = load_config(config_copy(tmp_path, replace))
-    return clock, config, build_bridge(config, clock, links)
+    return clock, config, build_bridge(config, clock, links, params_file=params_path(config))
 
 
 @contextlib.contextmanager

@@ -58,10 +58,10 @@ def test_valid_set_applies_at_once_answers_and_persists(setup):
                          seconds=0.02)
     assert [(v.param_id, v.param_value) for v in values] == [("EKF_GPS_XY_SIG", pytest.approx(0.25))]
     assert bridge.ekf.params.gps_xy_sigma_m == pytest.approx(0.25)
-    assert load_values(tmp_path / "config" / "sitl-params.toml")["EKF_GPS_XY_SIG"] == pytest.approx(0.25)
+    assert load_values(tmp_path / "state" / "sitl-params.toml")["EKF_GPS_XY_SIG"] == pytest.approx(0.25)
     exchange(gcs, bridge, clock, lambda: gcs.mav.param_set_send(1, 0, b"NAV_ODOM_HZ", 20.0, REAL32))
     assert bridge.rates["odometry_rate_hz"] == 20.0        # component 0 addresses everyone
-    assert (os.stat(tmp_path / "config" / "sitl-params.toml").st_mode & 0o777) == 0o600
+    assert (os.stat(tmp_path / "state" / "sitl-params.toml").st_mode & 0o777) == 0o600
 
 
 @pytest.mark.parametrize("name,value,ptype,why", [
@@ -109,10 +109,11 @@ def test_persisted_values_are_loaded_at_start(setup):
 def test_a_bad_params_file_names_file_key_and_value(tmp_path):
     from mavnav.settings import ConfigError
     make_bridge(tmp_path, [])
-    (tmp_path / "config" / "sitl-params.toml").write_text("EKF_SONAR_SIG = -3.0\n")
+    (tmp_path / "state").mkdir()
+    (tmp_path / "state" / "sitl-params.toml").write_text("EKF_SONAR_SIG = -3.0\n")
     with pytest.raises(ConfigError, match=r"sitl-params\.toml: EKF_SONAR_SIG"):
         make_bridge(tmp_path, [])
-    (tmp_path / "config" / "sitl-params.toml").write_text("EKF_TYPO = 1.0\n")
+    (tmp_path / "state" / "sitl-params.toml").write_text("EKF_TYPO = 1.0\n")
     with pytest.raises(ConfigError, match=r"EKF_TYPO = 1\.0: expected one of"):
         make_bridge(tmp_path, [])
 

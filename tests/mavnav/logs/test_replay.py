@@ -102,3 +102,17 @@ def test_plot_and_allan_commands_write_their_files(recorded, tmp_path):
     measured = load_preset(tmp_path / "p.toml", 819.2)
     # the simulated gyro x has 7.6e-4 rad/s/√Hz: σ per sample 0.0218 (12 s of data: ±20 %)
     assert measured.gyro_sigma_rad_s[0] == pytest.approx(0.0218, rel=0.2)
+
+
+def test_replay_reads_no_live_parameter_file_unless_given_params(recorded, tmp_path, state_dir):
+    from mavnav.cli import main
+
+    config, live = recorded
+    state_dir.mkdir()
+    (state_dir / "sitl-params.toml").write_text("EKF_GPS_XY_SIG = 40.0\n")   # left by a live run's PARAM_SET
+    plain, tuned = tmp_path / "plain.tlog", tmp_path / "tuned.tlog"
+    assert main(["replay", str(live), "-o", str(plain), "--config", config.source]) == 0
+    assert payloads(plain, "ODOMETRY") == payloads(live, "ODOMETRY")
+    assert main(["replay", str(live), "-o", str(tuned), "--config", config.source,
+                 "--params", str(state_dir / "sitl-params.toml")]) == 0
+    assert payloads(tuned, "ODOMETRY") != payloads(live, "ODOMETRY")
