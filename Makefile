@@ -1,12 +1,16 @@
 # Two commands do all set-up on a fresh machine that has only python3:
 #   make run   -> .venv with mavnav, then `mavnav sitl` (default scenario, MAVLink to udpout:127.0.0.1:14550)
-#   make test  -> .venv with mavnav[dev], then ruff and pytest
+#   make test  -> .venv with mavnav[dev], then ruff and pytest; then the tests again on Python 3.10 when it is
+#                 there (pyenv's, or python3.10 on PATH): the target board's Ubuntu 22.04 runs 3.10
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 ARGS ?=
+PYENV_ROOT ?= $(HOME)/.pyenv
+PY310 ?= $(firstword $(wildcard $(PYENV_ROOT)/versions/3.10*/bin/python3.10) $(shell command -v python3.10 2>/dev/null))
+VENV310 := .venv310
 
-.PHONY: run test soak lint clean
+.PHONY: run test test-py310 soak lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +24,12 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	touch $@ $(VENV)/.installed-run
 
+$(VENV310)/.installed-dev: pyproject.toml
+	$(PY310) -m venv $(VENV310)
+	$(VENV310)/bin/python -m pip install -q --upgrade pip
+	$(VENV310)/bin/python -m pip install -q -e '.[dev]'
+	touch $@
+
 run: $(VENV)/.installed-run
 	$(BIN)/mavnav sitl $(ARGS)
 
@@ -28,9 +38,19 @@ lint: $(VENV)/.installed-dev
 
 test: lint
 	$(BIN)/python -m pytest
+	$(MAKE) --no-print-directory test-py310
+
+# The wheel is built and installed once, by the main run (marker packaging).
+test-py310:
+ifneq ($(PY310),)
+	$(MAKE) --no-print-directory $(VENV310)/.installed-dev
+	$(VENV310)/bin/python -m pytest -m 'not soak and not packaging'
+else
+	@echo "Python 3.10 not found (pyenv or python3.10 on PATH): the 3.10 run is skipped"
+endif
 
 soak: $(VENV)/.installed-dev
 	$(BIN)/python -m pytest -m soak -o addopts=-q
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache *.egg-info
+	rm -rf $(VENV) $(VENV310) .pytest_cache .ruff_cache *.egg-info

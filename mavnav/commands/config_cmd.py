@@ -11,7 +11,7 @@ from mavnav.config import load_config, load_preset, preset_path
 from mavnav.paths import PACKAGED_CONFIGS, find_config, packaged_config, packaged_config_dir
 from mavnav.settings import ConfigError, describe
 
-SHIPPED_FILES = (*PACKAGED_CONFIGS, "mavnav.service")
+SHIPPED_FILES = (*PACKAGED_CONFIGS, "mavnav.service", "99-mavnav.rules")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
