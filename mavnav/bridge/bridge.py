@@ -2,32 +2,47 @@
 real-time runner, the SITL and the tests all drive the same object.
 
 Inputs: :meth:`Bridge.on_imu`, :meth:`on_gps`, :meth:`on_range` (driver samples),
-:meth:`on_link_data` (bytes from a link) and :meth:`tick` (timers). Outputs are written to the
-links as they become due: ODOMETRY and ATTITUDE_QUATERNION right after the IMU sample that
-makes them due (lowest latency), DISTANCE_SENSOR per sonar reading, HEARTBEAT at 1 Hz,
-PARAM_VALUE paced, STATUSTEXT rate limited (2/s, repeats within 5 s dropped).
+:meth:`on_link_data` (bytes from a link), :meth:`tick` (timers, ≈ 10 Hz) and :meth:`pace`
+(paced output, every ≈ 10 ms). Outputs are written to the links as they become due: ODOMETRY and
+ATTITUDE_QUATERNION right after the IMU sample that makes them due (lowest latency),
+DISTANCE_SENSOR per sonar reading, HEARTBEAT and SYS_STATUS at 1 Hz, one PARAM_VALUE of a list
+download per :meth:`pace` call, STATUSTEXT rate limited (``statustext.py``).
+
+Every message in is routed by ``routing.py`` (forwarded unchanged by its target fields, a loop
+of our own frames dropped); the ones that are ours go to the handler table. A handler that
+raises is caught and counted, and its message type is reported once by STATUSTEXT: nothing a
+peer sends can stop the bridge.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+import mavnav
 from mavnav.bridge import messages
+from mavnav.bridge.autopilot_view import AutopilotView
 from mavnav.bridge.codec import Codec
-from mavnav.bridge.health import Health
+from mavnav.bridge.commands import CommandServer, ftp_nak
+from mavnav.bridge.health import GateNotices, Health
+from mavnav.bridge.origin import OriginSender, origin_fields
 from mavnav.bridge.param_protocol import ParamServer
+from mavnav.bridge.routing import RouteTable, frame_source
+from mavnav.bridge.statustext import StatusTexts
+from mavnav.bridge.timesync import TimeSync
 from mavnav.drivers.clock import Clock
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.estimator.ekf import Ekf
 from mavnav.estimator.params import ParamError, ParamSpec, get_value, param_schema
 from mavnav.pipeline import Pipeline
 
-STATUSTEXT_PERIOD_US = 500_000
-STATUSTEXT_REPEAT_US = 5_000_000
 HEARTBEAT_PERIOD_US = 1_000_000
+# SET_MESSAGE_INTERVAL: message id → (rate key, lowest Hz, highest Hz); lowest 0 means it may be off
+STREAMS = {mavlink2.MAVLINK_MSG_ID_ODOMETRY: ("odometry_rate_hz", 1.0, 50.0),
+           mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("attitude_rate_hz", 0.0, 100.0),
+           mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU: ("raw_imu_rate_hz", 0.0, 819.2)}
 
 
 @dataclass(frozen=True)
@@ -60,6 +75,8 @@ class BridgeStats:
     messages_in: int = 0
     bad_frames: int = 0
     forwarded: int = 0
+    loops: int = 0                 # frames carrying our own ids (a routing loop), dropped
+    handler_errors: int = 0
     sent: dict = field(default_factory=dict)
 
 
@@ -74,19 +91,38 @@ class Bridge:
         self.options = options
         self.links = list(links)
         self.stats = BridgeStats()
+        self.texts = StatusTexts()
         self.health = Health(self.notify)
-        self.rates = {"odometry_rate_hz": options.odometry_rate_hz, "attitude_rate_hz": options.attitude_rate_hz}
-        self._statustext: deque[tuple[int, str]] = deque(maxlen=16)
-        self._recent_text: dict[str, int] = {}
-        self._next = {"odometry": 0, "attitude": 0, "heartbeat": 0, "statustext": 0, "raw_imu": 0}
-        self._gated: dict[str, bool] = {}
+        self.rates = {"odometry_rate_hz": options.odometry_rate_hz, "attitude_rate_hz": options.attitude_rate_hz,
+                      "raw_imu_rate_hz": options.raw_imu_rate_hz}
+        self._next = {"odometry": 0, "attitude": 0, "heartbeat": 0, "raw_imu": 0}
+        self._gates = GateNotices()
+        self._failed_handlers: set[str] = set()
+        self._geoid_sep_m = 0.0
         self._bridge_specs = output_specs(options)
-        self.params = ParamServer(options.system_id, options.component_id, list(param_schema()) + self._bridge_specs,
-                                  self.param_value, self.apply_params, persist or (lambda values: None), self.notify)
+        ids = (options.system_id, options.component_id)
+        self.routes = RouteTable(*ids)
+        self.params = ParamServer(*ids, list(param_schema()) + self._bridge_specs, self.param_value,
+                                  self.apply_params, persist or (lambda values: None), self.notify)
+        self.commands = CommandServer(*ids, mavnav.__version__, self.set_message_interval, self.restart_filter,
+                                      self._message_on_request)
+        self.timesync = TimeSync()
+        self.autopilot = AutopilotView(options.system_id)
+        self.origin = OriginSender(self.autopilot, self.notify)
+        # message type → (handler(msg, link, now_us), needs a target naming us)
+        self._handlers = {
+            "PARAM_REQUEST_LIST": (self._on_param_request, True),
+            "PARAM_REQUEST_READ": (self._on_param_request, True),
+            "PARAM_SET": (self._on_param_set, True),
+            "COMMAND_LONG": (self._on_command, True),
+            "COMMAND_INT": (self._on_command, True),
+            "FILE_TRANSFER_PROTOCOL": (self._on_ftp, True),
+            "TIMESYNC": (self._on_timesync, False),
+        }
         self.sinks: list = []          # callables(bytes) that see every frame we send (recorder)
         self.recorders: list = []      # objects with imu(sample) / gps(fix), fed raw sensor samples
 
-    # -- parameters --------------------------------------------------------------------------------
+    # -- parameters and commands -------------------------------------------------------------------
     def param_value(self, name: str) -> float:
         for spec in self._bridge_specs:
             if spec.name == name:
@@ -108,6 +144,44 @@ class Bridge:
             self.ekf.set_params(ekf_changes)     # raises before anything changed
         self.rates = new_rates
 
+    def set_message_interval(self, message_id: int, interval_us: float) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for one of :data:`STREAMS`: −1 off, 0 the configured rate."""
+        if message_id not in STREAMS or not math.isfinite(interval_us):
+            return False
+        key, lowest, highest = STREAMS[message_id]
+        if interval_us == 0:
+            rate = getattr(self.options, key)
+        elif interval_us < 0:
+            rate = 0.0
+        else:
+            rate = 1e6 / interval_us
+        if not (lowest <= rate <= highest) or (rate == 0.0 and lowest > 0):
+            return False
+        self.rates = {**self.rates, key: rate}
+        return True
+
+    def restart_filter(self) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN for us: a new filter and pipeline, same options and values.
+
+        It aligns again and takes a new origin from the next good fix (or the config's);
+        ``reset_counter`` goes on from the old filter's plus one, so the autopilot sees the jump.
+        """
+        old = self.ekf
+        ekf = Ekf(old.options, old.params)
+        ekf.reset_counter = old.reset_counter + 1
+        ekf.last_reset_reason = "restarted by command"
+        self.pipeline = Pipeline(ekf, self.pipeline.options, self.on_fusion)
+        self.ekf = ekf
+        self._next.update(odometry=0, attitude=0)
+
+    def _message_on_request(self, message_id: int):
+        now = self.clock.now_us()
+        if message_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+            return messages.heartbeat(self.health.system_status(self.ekf))
+        if message_id == mavlink2.MAVLINK_MSG_ID_SYS_STATUS:
+            return self._sys_status(now)
+        return None
+
     # -- sensors ------------------------------------------------------------------------------------
     def on_imu(self, sample: ImuSample) -> None:
         for recorder in self.recorders:
@@ -118,13 +192,14 @@ class Bridge:
         now = sample.t_us
         if not started and self.ekf.initialized:
             self._announce_start()
-        if self.options.raw_imu_rate_hz > 0 and self._due("raw_imu", now, self.options.raw_imu_rate_hz):
+        raw_rate = self.rates["raw_imu_rate_hz"]
+        if raw_rate > 0 and self._due("raw_imu", now, raw_rate):
             self.send(messages.highres_imu(sample))
         if not self.ekf.initialized:
             return
         if self._due("odometry", now, self.rates["odometry_rate_hz"]):
-            self.send(messages.odometry(self.ekf, now, self.options.frame_id, self.options.estimator_type,
-                                        self.health.quality(self.ekf)))
+            quality = self.health.quality(self.ekf, self.pipeline.stats.statuses, now)
+            self.send(messages.odometry(self.ekf, now, self.options.frame_id, self.options.estimator_type, quality))
         if self.rates["attitude_rate_hz"] > 0 and self._due("attitude", now, self.rates["attitude_rate_hz"]):
             self.send(messages.attitude_quaternion(self.ekf, now // 1000))
 
@@ -144,20 +219,16 @@ class Bridge:
         for recorder in self.recorders:
             recorder.gps(fix)
         self.health.seen("gps", fix.rx_t_us)
+        self._geoid_sep_m = fix.geoid_sep_m if math.isfinite(fix.geoid_sep_m) else self._geoid_sep_m
         self.pipeline.on_gps(fix)
         if self.options.raw_gps:
             self.send(messages.gps_raw_int(fix))
 
     def on_fusion(self, status) -> None:
-        """Announce when a sensor starts or stops being refused by the innovation gate."""
-        gated = status.reason == "gate"
-        if gated != self._gated.get(status.sensor, False):
-            self._gated[status.sensor] = gated
-            if gated:
-                # no numbers in the text: a flapping sensor is then announced once per 5 s
-                self.notify(mavlink2.MAV_SEVERITY_WARNING, f"EKF: {status.sensor} rejected by gate")
-            else:
-                self.notify(mavlink2.MAV_SEVERITY_INFO, f"EKF: {status.sensor} accepted again")
+        """Announce when a sensor starts or stops being refused by the innovation gate (with hysteresis)."""
+        notice = self._gates.on_status(status)
+        if notice is not None:
+            self.notify(*notice)
 
     def on_range(self, sample: RangeSample) -> None:
         if sample.valid:
@@ -179,57 +250,98 @@ class Bridge:
     def on_link_data(self, link, data: bytes) -> None:
         now = self.clock.now_us()
         for msg in self.codec.decode(link.name, data):
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
+            if msg.get_type() == "BAD_DATA":
                 self.stats.bad_frames += 1
                 continue
             self.stats.messages_in += 1
-            if msg.get_srcSystem() == self.options.system_id and msg.get_srcComponent() == self.options.component_id:
-                continue                    # our own frame echoed back
-            if self.options.forward and not self._only_for_us(msg):
+            source = frame_source(msg)
+            if source == (self.options.system_id, self.options.component_id):
+                self.stats.loops += 1          # our own frame came back: a loop in the network
+                continue
+            self.routes.learn(link, source)
+            route = self.routes.route(msg, link, self.links)
+            if self.options.forward and route.forward_to:
                 raw = bytes(msg.get_msgbuf())
-                for other in self.links:
-                    if other is not link:
-                        other.write(raw, now)
-                        self.stats.forwarded += 1
-            for reply in self._handle(msg, now):
-                self.send(reply, [link])
+                for other in route.forward_to:
+                    other.write(raw, now)
+                self.stats.forwarded += len(route.forward_to)
+            if route.local:
+                self._safely("autopilot", self.autopilot.on_message, msg, now)
+                entry = self._handlers.get(msg.get_type())
+                if entry is not None and (route.addressed or not entry[1]):
+                    self._safely(msg.get_type(), entry[0], msg, link, now)
 
-    def _only_for_us(self, msg) -> bool:
-        target_system = getattr(msg, "target_system", None)
-        target_component = getattr(msg, "target_component", None)
-        return target_system == self.options.system_id and target_component == self.options.component_id
+    def _safely(self, what: str, handler, *args) -> None:
+        try:
+            handler(*args)
+        except Exception as exc:   # noqa: BLE001 - a peer's message must never stop the bridge
+            self.stats.handler_errors += 1
+            if what not in self._failed_handlers:
+                self._failed_handlers.add(what)
+                self.notify(mavlink2.MAV_SEVERITY_ERROR, f"{what} handler failed: {type(exc).__name__}: {exc}")
 
-    def _handle(self, msg, now_us: int) -> list:
-        kind = msg.get_type()
-        if kind == "TIMESYNC" and msg.tc1 == 0:
-            return [messages.timesync_reply(now_us * 1000, msg.ts1)]
-        if kind.startswith("PARAM_"):
-            return self.params.handle(msg, now_us)
-        return []
+    def _on_param_request(self, msg, link, now_us: int) -> None:
+        for reply in self.params.handle(msg, now_us):
+            self.send(reply, [link])
+
+    def _on_param_set(self, msg, link, now_us: int) -> None:
+        for reply in self.params.handle(msg, now_us):
+            self.send(reply)                   # the spec's broadcast: every GCS sees the new value
+
+    def _on_command(self, msg, link, now_us: int) -> None:
+        outcome = self.commands.handle(msg)
+        for reply in outcome.replies:
+            self.send(reply, [link])
+        if outcome.after is not None:
+            outcome.after()
+
+    def _on_ftp(self, msg, link, now_us: int) -> None:
+        if msg.target_component == self.options.component_id:
+            self.send(ftp_nak(msg), [link])
+
+    def _on_timesync(self, msg, link, now_us: int) -> None:
+        for reply in self.timesync.on_timesync(msg, now_us):
+            self.send(reply, [link])
 
     # -- timers -------------------------------------------------------------------------------------
     def tick(self) -> None:
         now = self.clock.now_us()
+        self.health.link_alive = self.autopilot.alive(now)
         self.health.update(now, self.ekf)
         if now >= self._next["heartbeat"]:
             self._next["heartbeat"] = now + HEARTBEAT_PERIOD_US
             self.send(messages.heartbeat(self.health.system_status(self.ekf)))
-        for msg in self.params.due(now):
+            self.send(self._sys_status(now))
+        for msg in self.texts.due(now):
             self.send(msg)
-        if self._statustext and now >= self._next["statustext"]:
-            self._next["statustext"] = now + STATUSTEXT_PERIOD_US
-            severity, text = self._statustext.popleft()
-            self.send(messages.statustext(severity, text))
+        autopilot_link = self.routes.first_link.get((self.options.system_id, self.autopilot.component_id))
+        if autopilot_link is not None and self.autopilot.alive(now):
+            request = self.timesync.request(now, self.options.system_id, self.autopilot.component_id)
+            if request is not None:
+                self.send(request, [autopilot_link])
+            for msg in self.origin.due(now, self._origin_fields(), now):
+                self.send(msg, [autopilot_link])
+
+    def pace(self) -> None:
+        """Paced output: at most one PARAM_VALUE of a running list download per call (the loop calls it
+        every ≈ 10 ms, so a list never leaves as a burst that a forwarding autopilot would drop)."""
+        for msg in self.params.due(self.clock.now_us()):
+            self.send(msg)
+
+    def _origin_fields(self) -> tuple[int, int, int] | None:
+        origin = self.pipeline.origin
+        if origin is None or not self.ekf.initialized:
+            return None
+        return origin_fields(origin.lat_deg, origin.lon_deg, origin.alt_m - self._geoid_sep_m)
+
+    def _sys_status(self, now_us: int):
+        present, enabled, healthy = self.health.sys_status_bits(self.ekf, self.pipeline.stats.statuses, now_us)
+        drops = sum(getattr(link.stats, "drops", 0) for link in self.links)
+        return messages.sys_status(present, enabled, healthy, self.stats.bad_frames, drops)
 
     def notify(self, severity: int, text: str) -> None:
-        """Queue a STATUSTEXT (the same text again within 5 s is dropped)."""
-        now = self.clock.now_us()
-        last = self._recent_text.get(text)
-        if last is not None and now - last < STATUSTEXT_REPEAT_US:
-            return
-        self._recent_text[text] = now
-        self._statustext.append((severity, text))
+        """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks)."""
+        self.texts.notify(severity, text, self.clock.now_us())
 
     # -- MAVLink out --------------------------------------------------------------------------------
     def send(self, msg, links: list | None = None) -> None:

@@ -61,10 +61,17 @@ def variance_cm2(sigma_m: float) -> int:
     return max(0, min(254, round((sigma_m * 100.0) ** 2)))
 
 
-def statustext_bytes(text: str) -> bytes:
-    """ASCII, at most 50 bytes (longer text is cut with an ellipsis marker)."""
+def statustext_chunks(text: str) -> list[bytes]:
+    """ASCII text as STATUSTEXT chunks of at most 50 bytes (MAVLink 2 ``id``/``chunk_seq``).
+
+    The receiver knows a text has ended at a chunk shorter than 50 bytes, so a text whose length
+    is a multiple of 50 gets an empty last chunk (sent as NULs).
+    """
     data = text.encode("ascii", "replace")
-    return data if len(data) <= STATUSTEXT_MAX else data[:STATUSTEXT_MAX - 2] + b".."
+    chunks = [data[i:i + STATUSTEXT_MAX] for i in range(0, len(data), STATUSTEXT_MAX)] or [b""]
+    if len(chunks) > 1 and len(chunks[-1]) == STATUSTEXT_MAX:
+        chunks.append(b"")
+    return chunks
 
 
 def param_id(name: str) -> bytes:

@@ -1,8 +1,16 @@
-"""Sensor health: freshness, fault messages on change, HEARTBEAT state and ODOMETRY quality.
+"""Sensor and filter health: freshness, announcements, HEARTBEAT state, SYS_STATUS bits, ODOMETRY quality.
 
 Required sensors: the IMU (no estimate without it) and the GPS (without it position drifts).
 The sonar is optional. A required sensor that goes silent makes the HEARTBEAT CRITICAL; every
 change of a sensor's state is announced once in STATUSTEXT (rate limited by the bridge).
+
+:meth:`Health.healthy` is the one place that says what is healthy; SYS_STATUS maps it to bits
+with :data:`SENSOR_BITS`. A driver-level fault (say, an IMU reporting saturation) is raised with
+:meth:`Health.fault` and clears with ``fault(name, None)``: the sensor is then unhealthy while it
+still talks. The ADIS16407 is gyro, accelerometer, magnetometer and barometer in one, so its
+loss clears all four bits. ``link`` (the autopilot's HEARTBEAT heard within 3 s) is reported in
+the VISION_POSITION bit: what we provide to the autopilot, reaching it; ``filter`` (running, no
+failed innovation tests) in the AHRS bit.
 """
 
 from __future__ import annotations
@@ -16,6 +24,23 @@ from mavnav.estimator.ekf import Ekf
 
 TIMEOUTS_US = {"imu": 100_000, "gps": 2_000_000, "sonar": 1_000_000}
 REQUIRED = ("imu", "gps")
+SENSOR_BITS = {
+    mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO: "imu",
+    mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL: "imu",
+    mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG: "imu",
+    mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: "imu",
+    mavlink2.MAV_SYS_STATUS_SENSOR_GPS: "gps",
+    mavlink2.MAV_SYS_STATUS_SENSOR_LASER_POSITION: "sonar",     # ArduPilot's bit for any rangefinder
+    mavlink2.MAV_SYS_STATUS_SENSOR_VISION_POSITION: "link",
+    mavlink2.MAV_SYS_STATUS_AHRS: "filter",
+}
+RECENT_US = 2_000_000          # fusion statuses older than this say nothing about now
+QUALITY_GPS_LOST = 50          # dead reckoning: never more than this
+YAW_SIGMA_ZERO_RAD = math.radians(30.0)
+HORIZ_SIGMA_ZERO_M = 10.0
+GATE_REJECTS_TO_ANNOUNCE = 3
+GATE_WINDOW_US = 2_000_000
+GATE_ACCEPT_US = 5_000_000
 
 
 @dataclass
@@ -24,14 +49,38 @@ class SensorState:
     alive: bool | None = None     # None until first decided
 
 
+def quality_from_ratio(test_ratio: float) -> int:
+    """Innovation test ratio (NIS / gate; > 1 fails the gate) → a cap on quality.
+
+    ≤ 0.5: no cap; 0.5 → 1: 100 → 50; beyond the gate 50 / ratio (a filter kilometres or tens
+    of degrees off has ratios in the hundreds: quality 1).
+    """
+    if not math.isfinite(test_ratio) or test_ratio <= 0.5:
+        return 100
+    if test_ratio <= 1.0:
+        return round(100 * (1.5 - test_ratio))
+    return max(1, round(50 / test_ratio))
+
+
 class Health:
     def __init__(self, notify) -> None:
         self._notify = notify
         self.sensors = {name: SensorState() for name in TIMEOUTS_US}
+        self.faults: dict[str, str] = {}
+        self.link_alive = False
         self._last_reset_counter = 0
 
     def seen(self, sensor: str, t_us: int) -> None:
         self.sensors[sensor].last_us = t_us
+
+    def fault(self, name: str, reason: str | None) -> None:
+        """Mark ``name`` unhealthy for ``reason`` (announced once), or clear it with None."""
+        if reason is None:
+            if self.faults.pop(name, None) is not None:
+                self._notify(mavlink2.MAV_SEVERITY_INFO, f"{name.upper()} fault cleared")
+        elif self.faults.get(name) != reason:
+            self.faults[name] = reason
+            self._notify(mavlink2.MAV_SEVERITY_WARNING, f"{name.upper()} fault: {reason}")
 
     def update(self, now_us: int, ekf: Ekf) -> None:
         """Re-evaluate every sensor; announce changes; announce filter resets."""
@@ -49,6 +98,25 @@ class Health:
             self._last_reset_counter = ekf.reset_counter
             self._notify(mavlink2.MAV_SEVERITY_WARNING, f"EKF reset {ekf.reset_counter}: {ekf.last_reset_reason}")
 
+    def healthy(self, ekf: Ekf, statuses: dict, now_us: int) -> dict[str, bool]:
+        """name → healthy, for every name in :data:`SENSOR_BITS` (the one place SYS_STATUS reads)."""
+        out = {name: bool(state.alive) and name not in self.faults for name, state in self.sensors.items()}
+        out["link"] = self.link_alive and "link" not in self.faults
+        out["filter"] = (ekf.initialized and "filter" not in self.faults
+                         and self.quality(ekf, statuses, now_us) >= QUALITY_GPS_LOST)
+        return out
+
+    def sys_status_bits(self, ekf: Ekf, statuses: dict, now_us: int) -> tuple[int, int, int]:
+        """(present, enabled, healthy) for SYS_STATUS: every sensor of the platform is present and enabled."""
+        healthy = self.healthy(ekf, statuses, now_us)
+        present = 0
+        good = 0
+        for bit, name in SENSOR_BITS.items():
+            present |= bit
+            if healthy[name]:
+                good |= bit
+        return present, present, good
+
     def system_status(self, ekf: Ekf) -> int:
         if any(self.sensors[name].alive is False for name in REQUIRED):
             return mavlink2.MAV_STATE_CRITICAL
@@ -56,13 +124,51 @@ class Health:
             return mavlink2.MAV_STATE_BOOT
         return mavlink2.MAV_STATE_ACTIVE
 
-    def quality(self, ekf: Ekf) -> int:
-        """ODOMETRY quality 0–100: falls with horizontal position σ (0 at ≥ 10 m) and while GPS is lost."""
+    def quality(self, ekf: Ekf, statuses: dict | None = None, now_us: int | None = None) -> int:
+        """ODOMETRY quality 1–100 (−1 before the filter runs).
+
+        The lowest of: horizontal position σ (0 at 10 m), yaw σ (0 at 30°), the recent innovation
+        test ratios of each sensor (:func:`quality_from_ratio`), and 50 while the GPS is lost.
+        """
         if not ekf.initialized:
             return -1
         p = ekf.P
-        sigma = math.sqrt(max(p[0, 0], p[1, 1]))
-        q = max(1, min(100, round(100 * (1.0 - sigma / 10.0))))
+        sigma_h = math.sqrt(max(p[0, 0], p[1, 1]))
+        caps = [100 * (1.0 - sigma_h / HORIZ_SIGMA_ZERO_M)]
+        yaw_var = ekf.pose_covariance()[5, 5]
+        if math.isfinite(yaw_var):
+            caps.append(100 * (1.0 - math.sqrt(max(0.0, yaw_var)) / YAW_SIGMA_ZERO_RAD))
+        for status in (statuses or {}).values():
+            if now_us is None or now_us - status.t_us <= RECENT_US:
+                caps.append(quality_from_ratio(status.test_ratio))
         if self.sensors["gps"].alive is False:
-            q = max(1, q // 2)
-        return q
+            caps.append(QUALITY_GPS_LOST)
+        return max(1, min(100, round(min(caps))))
+
+
+class GateNotices:
+    """Hysteresis for "rejected by gate" texts: a sensor is announced as rejected after
+    ``GATE_REJECTS_TO_ANNOUNCE`` gate failures within ``GATE_WINDOW_US``, and as accepted again
+    only after ``GATE_ACCEPT_US`` without one, so a rare outlier at rest says nothing and a
+    sensor at the edge of its gate does not flap."""
+
+    def __init__(self) -> None:
+        self._rejects: dict[str, list[int]] = {}
+        self._announced: dict[str, bool] = {}
+
+    def on_status(self, status) -> tuple[int, str] | None:
+        sensor, t_us = status.sensor, status.t_us
+        recent = [t for t in self._rejects.get(sensor, []) if t_us - t <= GATE_WINDOW_US]
+        if status.reason == "gate":
+            recent.append(t_us)
+            self._rejects[sensor] = recent
+            if len(recent) >= GATE_REJECTS_TO_ANNOUNCE and not self._announced.get(sensor):
+                self._announced[sensor] = True
+                return mavlink2.MAV_SEVERITY_WARNING, f"EKF: {sensor} rejected by gate"
+            return None
+        self._rejects[sensor] = recent
+        last = self._rejects.get(sensor) or [None]
+        if status.fused and self._announced.get(sensor) and (last[-1] is None or t_us - last[-1] >= GATE_ACCEPT_US):
+            self._announced[sensor] = False
+            return mavlink2.MAV_SEVERITY_INFO, f"EKF: {sensor} accepted again"
+        return None

@@ -16,6 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge import convert
+from mavnav.bridge.dialect_ext import TimesyncMessage
 from mavnav.estimator.ekf import Ekf
 from mavnav.estimator.quaternion import quat_to_dcm
 
@@ -63,8 +64,16 @@ def heartbeat(system_status: int):
                                               0, 0, system_status, 3)
 
 
-def statustext(severity: int, text: str):
-    return mavlink2.MAVLink_statustext_message(severity, convert.statustext_bytes(text), 0, 0)
+def sys_status(present: int, enabled: int, healthy: int, errors_comm: int, drops: int):
+    """SYS_STATUS from our component: sensor bits; no battery (voltage UINT16_MAX, current and
+    remaining −1: unknown); ``errors_comm`` our bad frames, ``drop_rate_comm`` 0 (drops go in count1)."""
+    return mavlink2.MAVLink_sys_status_message(present, enabled, healthy, 0, 65535, -1, -1, 0,
+                                               min(errors_comm, 65535), min(drops, 65535), 0, 0, 0)
+
+
+def statustext(severity: int, chunk: bytes, text_id: int = 0, chunk_seq: int = 0):
+    """One STATUSTEXT chunk (≤ 50 bytes; see :func:`convert.statustext_chunks`)."""
+    return mavlink2.MAVLink_statustext_message(severity, chunk, text_id, chunk_seq)
 
 
 def param_value(name: str, value: float, count: int, index: int):
@@ -72,8 +81,9 @@ def param_value(name: str, value: float, count: int, index: int):
                                                 mavlink2.MAV_PARAM_TYPE_REAL32, count, index)
 
 
-def timesync_reply(now_ns: int, ts1: int):
-    return mavlink2.MAVLink_timesync_message(now_ns, ts1)
+def timesync(tc1_ns: int, ts1_ns: int, target_system: int = 0, target_component: int = 0):
+    """A TIMESYNC request (tc1 = 0) or reply (tc1 = our clock, ts1 echoed, target = the requester)."""
+    return TimesyncMessage(tc1_ns, ts1_ns, target_system, target_component)
 
 
 def highres_imu(sample) -> object:

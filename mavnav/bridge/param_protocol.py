@@ -1,7 +1,9 @@
 """The MAVLink parameter protocol for our component, as a small state machine.
 
-- PARAM_REQUEST_LIST: every parameter, with the real ``param_index``/``param_count``, paced
-  (one PARAM_VALUE every ``pace_us``) so a 57600-bd radio keeps up.
+- PARAM_REQUEST_LIST: every parameter, with the real ``param_index``/``param_count``, paced:
+  :meth:`ParamServer.due` gives at most one PARAM_VALUE, and none sooner than ``pace_us`` after
+  the previous one; the loop asks every ≈ 10 ms. A burst would be lost: PX4 forwards a GCS's
+  download through a small buffer and dropped 4 of our 18 values when they came all at once.
 - PARAM_REQUEST_READ: by index, or by name when the index is −1.
 - PARAM_SET: validated against the schema, applied to the running system at once (the
   estimator swaps all its values atomically between two steps), answered with PARAM_VALUE and
@@ -9,7 +11,9 @@
   PARAM_VALUE carrying the unchanged value plus a STATUSTEXT saying why. An unknown name has no
   value to send back, so it gets the STATUSTEXT only (a PARAM_VALUE would make a ground station
   believe the parameter exists).
-- Only messages addressed to our system and to our component (or component 0) are handled.
+- Only messages addressed to our system and to our component (or component 0) are handled; the
+  router (``routing.py``) decides that, and :meth:`ParamServer.for_us` checks again without
+  assuming the message has target fields (PARAM_VALUE and PARAM_EXT_* have none).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from mavnav.bridge import convert, messages
 from mavnav.estimator.params import ParamError, ParamSpec, check_value
 
-PACE_US = 2_000
+PACE_US = 8_000          # the loop calls due() every ≈ 9.8 ms: one value per call
 
 
 class ParamServer:
@@ -55,7 +59,8 @@ class ParamServer:
         return {s.name: self._get(s.name) for s in self.specs}
 
     def for_us(self, msg) -> bool:
-        return msg.target_system == self.system_id and msg.target_component in (self.component_id, 0)
+        return (getattr(msg, "target_system", None) == self.system_id
+                and getattr(msg, "target_component", None) in (self.component_id, 0))
 
     def handle(self, msg, now_us: int) -> list:
         """Answer one PARAM_* message; returns messages to send now."""
@@ -64,7 +69,6 @@ class ParamServer:
         kind = msg.get_type()
         if kind == "PARAM_REQUEST_LIST":
             self._queue.extend(i for i in range(len(self.specs)) if i not in self._queue)
-            self._next_us = min(self._next_us, now_us) if self._next_us else now_us
             return []
         if kind == "PARAM_REQUEST_READ":
             index = msg.param_index
@@ -76,14 +80,11 @@ class ParamServer:
         return []
 
     def due(self, now_us: int) -> list:
-        """Paced PARAM_VALUEs of a running list download."""
-        out = []
-        while self._queue and now_us >= self._next_us:
-            out.append(self._value(self._queue.popleft()))
-            self._next_us = (self._next_us or now_us) + self._pace_us
-        if not self._queue:
-            self._next_us = 0
-        return out
+        """The next PARAM_VALUE of a running list download, if one may go now (at most one)."""
+        if not self._queue or now_us < self._next_us:
+            return []
+        self._next_us = now_us + self._pace_us
+        return [self._value(self._queue.popleft())]
 
     def _value(self, index: int):
         spec = self.specs[index]

@@ -1,7 +1,8 @@
 """Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
 
 The IMU timer paces everything: each IMU period it reads the IMU and feeds the estimator; every
-``POLL_EVERY`` samples (≈ 10 ms) it also polls the GPS and the sonar (the GPS port is reopened
+``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one PARAM_VALUE of a
+list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
 watched (TCP, whose socket changes on reconnect, is polled every 5 ms), plus an optional status
@@ -50,6 +51,7 @@ class Navigator:
         self.read_imu()
         self._count += 1
         if self._count % POLL_EVERY == 0:
+            self.bridge.pace()
             if self.gps is not None:
                 self.poll_gps()
             if self.sonar is not None:

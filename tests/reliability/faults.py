@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from mavnav.config import load_config
 from mavnav.sitl.runner import SitlOptions, SitlRun
-from tests.mavnav.bridge.harness import config_copy
+from tests.mavnav.bridge.harness import config_copy, joined_texts
 
 
 @dataclass
@@ -33,7 +33,7 @@ def run_with_faults(tmp_path, scenario: str, seconds: float, actions=(), seed: i
     finally:
         sim.close()
     ap = sim.autopilot
-    texts = [m.text for m in ap.of("STATUSTEXT")]
+    texts = joined_texts(ap.of("STATUSTEXT"))
     heartbeats = [(t, m.system_status) for t, m in ap.received
                   if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191]
     return FaultRun(sim, table, texts, heartbeats, ap.of("ODOMETRY"))

@@ -108,13 +108,32 @@ def fix_at(t_us: int) -> GpsFix:
     return GpsFix(t_us - 100_000, t_us, "000000.000", -22.0064, -47.8972, 856.0, -5.8, 1, 9, 0.9, 0.0, 0.0)
 
 
+def joined_texts(statustexts, prefix: str = "mavnav: ") -> list[str]:
+    """STATUSTEXT messages as whole texts: chunks (same id, chunk_seq 0, 1, ...) joined, our prefix
+    removed, as QGroundControl and MAVProxy show them."""
+    texts: list[str] = []
+    open_chunks: dict[tuple, list[str]] = {}
+    for m in statustexts:
+        text = m.text if isinstance(m.text, str) else m.text.decode("ascii", "replace")
+        if m.id == 0:
+            texts.append(text)
+            continue
+        key = (m.get_srcSystem(), m.get_srcComponent(), m.id)
+        open_chunks.setdefault(key, []).append(text)
+        if len(m.text) < 50:
+            texts.append("".join(open_chunks.pop(key)))
+    return [t.removeprefix(prefix) for t in texts]
+
+
 def is_signed(msg) -> bool:
     """The MAVLink 2 incompat flag for a signature (pymavlink only sets get_signed() with a key)."""
     return bool(msg.get_msgbuf()[2] & 0x01)
 
 
-def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1, sonar_m: float = 0.70):
-    """Rest for ``seconds`` of simulated time: IMU 819.2 Hz, GPS 10 Hz, sonar 10 Hz, ticks 100 Hz."""
+def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1, sonar_m: float = 0.70,
+          on_pump=None):
+    """Rest for ``seconds`` of simulated time: IMU 819.2 Hz, GPS 10 Hz, sonar 10 Hz, ticks and paced
+    output 100 Hz; every ``pump_every_s`` the links are read and ``on_pump(t_us)`` is called."""
     start = clock.now_us() + round(IMU_PERIOD_US)     # the next sample: never one stamp twice
     k = 0
     next_gps = next_sonar = next_tick = next_pump = start
@@ -132,8 +151,11 @@ def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: f
         bridge.on_imu(rest_imu(t))
         if t >= next_tick:
             bridge.tick()
+            bridge.pace()
             next_tick += 10_000
         if t >= next_pump:
+            if on_pump is not None:
+                on_pump(t)
             for link in bridge.links:
                 data = link.read(t)
                 if data:

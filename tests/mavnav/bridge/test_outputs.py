@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.mavnav.bridge.harness import drive, gcs_bridge
+from tests.mavnav.bridge.harness import drive, gcs_bridge, joined_texts
 
 
 @pytest.fixture
@@ -82,7 +82,7 @@ def test_sensor_loss_is_announced_and_heartbeat_goes_critical(gcs_and_bridge):
         if k % 8 == 0:
             bridge.tick()
     gcs.drain(0.3)
-    texts = [m.text for m in gcs.of("STATUSTEXT")]
+    texts = joined_texts(gcs.of("STATUSTEXT"))
     assert "GPS lost" in texts
     assert gcs.of("HEARTBEAT")[-1].system_status == mavlink2.MAV_STATE_CRITICAL
     assert gcs.of("ODOMETRY")[-1].quality < gcs.of("ODOMETRY")[30].quality
