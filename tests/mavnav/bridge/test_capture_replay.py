@@ -93,3 +93,13 @@ def test_odometry_keeps_its_rate(replayed):
     assert max(gaps) < 0.05
     assert (len(odom) - 1) / ((stamps[-1] - stamps[0]) / 1e6) == pytest.approx(30.0, rel=0.03)
     assert (stamps[-1] - stamps[0]) / 1e6 > seconds - 5
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS[:1])
+def test_without_a_gcs_heard_nothing_targeted_goes_to_the_gcs_link(tmp_path, shared_data, autopilot):
+    """Only the companion capture: the GCS link has heard nobody, so the GCS's PARAM_REQUEST_LIST
+    to 1/0 (routed to us by the autopilot) must not be echoed onto it; broadcasts still are."""
+    bridge, ap, gcs, _ = replay(tmp_path, shared_data, autopilot, gcs_capture=False)
+    to_gcs, _ = expected_forwarding(ap.frames, [])
+    assert [raw for raw in gcs.raw_in if source(raw) != OURS] == to_gcs
+    assert any(targets(m) == (1, 0) for _, _, m in ap.frames)
