@@ -76,6 +76,7 @@ class BridgeStats:
     bad_frames: int = 0
     forwarded: int = 0
     loops: int = 0                 # frames carrying our own ids (a routing loop), dropped
+    unknown: int = 0               # frames the dialect does not know (forwarded as broadcasts)
     handler_errors: int = 0
     sent: dict = field(default_factory=dict)
 
@@ -258,6 +259,8 @@ class Bridge:
             if source == (self.options.system_id, self.options.component_id):
                 self.stats.loops += 1          # our own frame came back: a loop in the network
                 continue
+            if isinstance(msg, mavlink2.MAVLink_unknown):
+                self.stats.unknown += 1
             self.routes.learn(link, source)
             route = self.routes.route(msg, link, self.links)
             if self.options.forward and route.forward_to:

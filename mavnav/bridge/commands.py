@@ -25,6 +25,7 @@ instead of waiting out their FTP timeouts.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,6 +35,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 from mavnav.bridge.dialect_ext import PROTOCOL_VERSION_ID, ProtocolVersionMessage
 
 CAPABILITIES = mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+SUPPORTED = frozenset({mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                       mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
+                       mavlink2.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN})
 MAVLINK_VERSION = 200          # PROTOCOL_VERSION's ×100 encoding: MAVLink 2.0
 FTP_NAK = 129                  # kRspNak
 FTP_OPEN_FILE_RO, FTP_LIST_DIRECTORY = 4, 3
@@ -85,7 +89,10 @@ class CommandServer:
     def handle(self, msg) -> Outcome:
         explicit = msg.target_component == self.component_id
         command = msg.command
-        result, replies, after = self._run(command, msg)
+        if command in SUPPORTED and not (math.isfinite(msg.param1) and math.isfinite(msg.param2)):
+            result, replies, after = mavlink2.MAV_RESULT_DENIED, [], None    # NaN where we need a number
+        else:
+            result, replies, after = self._run(command, msg)
         if result == mavlink2.MAV_RESULT_UNSUPPORTED and not explicit:
             return Outcome()
         self.acks[command] = result
