@@ -13,6 +13,7 @@ from pathlib import Path
 os.environ.setdefault("MAVLINK20", "1")   # mavutil picks the protocol at import time
 
 from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from mavnav.bridge.app import build_bridge  # noqa: E402
 from mavnav.bridge.links import UdpLink, parse_url  # noqa: E402
@@ -98,6 +99,36 @@ def gcs_bridge(tmp_path: Path, replace: dict[str, str] | None = None):
     finally:
         gcs.close()
         link.close()
+
+
+@contextlib.contextmanager
+def two_links(tmp_path, replace: dict[str, str] | None = None):
+    """A bridge between a pymavlink autopilot (1/1, first link) and GCS (255/190), both having sent a HEARTBEAT."""
+    ap_port, gcs_port = free_udp_port(), free_udp_port()
+    autopilot = Peer(f"udpin:127.0.0.1:{ap_port}", source_system=1, source_component=1)
+    gcs = Peer(f"udpin:127.0.0.1:{gcs_port}")
+    links = [UdpLink(parse_url(f"udpout:127.0.0.1:{ap_port}")), UdpLink(parse_url(f"udpout:127.0.0.1:{gcs_port}"))]
+    clock, _, bridge = make_bridge(tmp_path, links, replace)
+    drive(bridge, clock, 1.2, peers=[autopilot, gcs])       # the peers learn our address
+    autopilot.mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4)
+    gcs.mav.heartbeat_send(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 4)
+    drive(bridge, clock, 0.1, peers=[autopilot, gcs], pump_every_s=0.01)
+    try:
+        yield autopilot, gcs, clock, bridge
+    finally:
+        for p in (autopilot, gcs):
+            p.close()
+        for link in links:
+            link.close()
+
+
+def settle(bridge, clock, peers, seconds=0.3):
+    """Run a little with fresh receive lists, then collect what arrived."""
+    for p in peers:
+        p.received.clear()
+    drive(bridge, clock, seconds, peers=peers, pump_every_s=0.01)
+    for p in peers:
+        p.drain(0.2)
 
 
 def rest_imu(t_us: int) -> ImuSample:

@@ -1,42 +1,11 @@
 """Routing by the MAVLink rules, between a pymavlink autopilot (1/1) and a pymavlink GCS (255/190)."""
 
-import contextlib
-
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavnav.bridge.links import UdpLink, parse_url
-from tests.mavnav.bridge.harness import Peer, drive, free_udp_port, joined_texts, make_bridge
+from tests.mavnav.bridge.harness import joined_texts, settle, two_links
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
-
-
-@contextlib.contextmanager
-def two_links(tmp_path):
-    ap_port, gcs_port = free_udp_port(), free_udp_port()
-    autopilot = Peer(f"udpin:127.0.0.1:{ap_port}", source_system=1, source_component=1)
-    gcs = Peer(f"udpin:127.0.0.1:{gcs_port}")
-    links = [UdpLink(parse_url(f"udpout:127.0.0.1:{ap_port}")), UdpLink(parse_url(f"udpout:127.0.0.1:{gcs_port}"))]
-    clock, _, bridge = make_bridge(tmp_path, links)
-    drive(bridge, clock, 1.2, peers=[autopilot, gcs])       # the peers learn our address
-    autopilot.mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4)
-    gcs.mav.heartbeat_send(mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 4)
-    drive(bridge, clock, 0.1, peers=[autopilot, gcs], pump_every_s=0.01)
-    try:
-        yield autopilot, gcs, clock, bridge
-    finally:
-        for p in (autopilot, gcs):
-            p.close()
-        for link in links:
-            link.close()
-
-
-def settle(bridge, clock, peers, seconds=0.3):
-    for p in peers:
-        p.received.clear()
-    drive(bridge, clock, seconds, peers=peers, pump_every_s=0.01)
-    for p in peers:
-        p.drain(0.2)
 
 
 def test_param_value_and_param_ext_from_either_link_never_reach_the_parameter_server(tmp_path):
