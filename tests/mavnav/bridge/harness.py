@@ -161,10 +161,11 @@ def is_signed(msg) -> bool:
     return bool(msg.get_msgbuf()[2] & 0x01)
 
 
-def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1, sonar_m: float = 0.70,
-          on_pump=None):
+def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: float = 0.1,
+          sonar_m: float | None = 0.70, on_pump=None, gps=fix_at, imu=rest_imu):
     """Rest for ``seconds`` of simulated time: IMU 819.2 Hz, GPS 10 Hz, sonar 10 Hz, ticks and paced
-    output 100 Hz; every ``pump_every_s`` the links are read and ``on_pump(t_us)`` is called."""
+    output 100 Hz; every ``pump_every_s`` the links are read and ``on_pump(t_us)`` is called.
+    ``gps(t_us)``/``imu(t_us)`` make the samples (``gps`` None: no GPS; ``sonar_m`` None: no sonar)."""
     start = clock.now_us() + round(IMU_PERIOD_US)     # the next sample: never one stamp twice
     k = 0
     next_gps = next_sonar = next_tick = next_pump = start
@@ -174,12 +175,14 @@ def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: f
             break
         clock.set_us(t)
         if t >= next_gps:
-            bridge.on_gps(fix_at(t))
+            if gps is not None:
+                bridge.on_gps(gps(t))
             next_gps += 100_000
         if t >= next_sonar:
-            bridge.on_range(RangeSample(t, sonar_m, True, round(sonar_m * 100)))
+            if sonar_m is not None:
+                bridge.on_range(RangeSample(t, sonar_m, True, round(sonar_m * 100)))
             next_sonar += 100_000
-        bridge.on_imu(rest_imu(t))
+        bridge.on_imu(imu(t))
         if t >= next_tick:
             bridge.tick()
             bridge.pace()
