@@ -51,6 +51,7 @@ class SitlOptions:
     record: str = ""              # .tlog: sensors, outputs and the truth (as component 1's reference)
     keep_messages: bool = True    # the fake autopilot keeps every message (off for long soaks)
     params_file: Path | None = None  # the live parameter file (mavnav sitl); None: none (tests, benchmarks)
+    fake_autopilot: str = ""      # the fake's profile, ardupilot or px4 (empty: as mavlink.profile)
 
 
 class ErrorLog:
@@ -106,7 +107,8 @@ class SitlRun:
         field_at = earth.at(s.start_lat_deg, s.start_lon_deg, s.start_alt_m, MAGNETIC_EPOCH_YEAR)
         self.world = World(self.clock, self.trajectory, self.truth_origin, field_at.field_ned_gauss, options.seed,
                            GPS_OUTAGES.get(options.scenario))
-        self.autopilot = None if options.autopilot else FakeAutopilot(self.clock, keep=options.keep_messages)
+        self.autopilot = None if options.autopilot else FakeAutopilot(
+            self.clock, options.fake_autopilot or config.mavlink.profile, keep=options.keep_messages)
         urls = [options.autopilot or self.autopilot.url] + ([options.gcs] if options.gcs else [])
         self.links = [open_link(u) for u in urls]
 

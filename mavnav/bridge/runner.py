@@ -103,7 +103,8 @@ class Navigator:
                 f"sonar {(p.sonar_valid + p.sonar_invalid - sonar0) / dt:4.1f}Hz "
                 f"rejected {sum(ekf.rejected.values())} resets {ekf.reset_counter} overruns {self.loop.overruns} "
                 f"drops {drops} "
-                f"NED [{pos[0]:7.2f} {pos[1]:7.2f} {pos[2]:6.2f}]")
+                f"NED [{pos[0]:7.2f} {pos[1]:7.2f} {pos[2]:6.2f}] "
+                f"{self.bridge.autopilot.fusion_text(now)} {self.bridge.timesync.summary()}")
 
     def print_status(self) -> None:
         self._out(self.status_line())

@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int)
     parser.add_argument("--gcs", help="ground-station link URL, '' for none")
     parser.add_argument("--autopilot", default="", help="real autopilot link URL instead of the fake one")
+    parser.add_argument("--fake-autopilot", choices=("ardupilot", "px4"), default="",
+                        help="the fake autopilot plays ArduCopter 4.7 or PX4 1.16 (default: mavlink.profile)")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument("--record", default="", metavar="FILE.tlog", help="record sensors, outputs and truth")
 
@@ -46,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
         options = SitlOptions(args.scenario or s.scenario, s.duration_s if args.duration is None else args.duration,
                               s.speedup if args.speedup is None else args.speedup,
                               s.seed if args.seed is None else args.seed, s.gcs if args.gcs is None else args.gcs,
-                              args.autopilot, not args.quiet, args.record, params_file=params_path(config))
+                              args.autopilot, not args.quiet, args.record, params_file=params_path(config),
+                              fake_autopilot=args.fake_autopilot)
         sim = SitlRun(config, options)
     except (ConfigError, LinkError, SigningError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

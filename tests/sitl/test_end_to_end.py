@@ -44,7 +44,7 @@ def test_the_fake_autopilot_gets_every_stream_over_the_pty(tmp_path):
     hb = ap.of("HEARTBEAT")
     assert len(hb) >= 11 and hb[-1].type == mavlink2.MAV_TYPE_ONBOARD_CONTROLLER
     assert hb[-1].get_srcComponent() == 191 and hb[-1].system_status == mavlink2.MAV_STATE_ACTIVE
-    assert len(ap.timesync_replies) > 50                                   # our TIMESYNC answers
+    assert len(ap.timesync_replies) >= 2          # our TIMESYNC answers (ArduPilot asks every 10 s)
     assert ap.bad_frames == 0
 
 
