@@ -48,7 +48,7 @@ def test_px4_frames_sent_to_ardupilot_are_silently_not_fused(tmp_path):
     assert {o.frame_id for o in sim.autopilot.of("ODOMETRY")} == {apm.MAV_FRAME_LOCAL_NED}
 
 
-def test_px4_refuses_a_gps_estimator_type_and_fusion_follows_its_parameters(tmp_path):
+def test_px4_fusion_follows_its_parameters(tmp_path):
     def switch_off(sim):
         def off():
             sim.autopilot.params["EKF2_EV_CTRL"] = (0, apm.MAV_PARAM_TYPE_INT32)
