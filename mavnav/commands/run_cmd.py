@@ -1,4 +1,9 @@
-"""``mavnav run --config FILE``: the bridge on the real buses of a companion computer."""
+"""``mavnav run --config FILE``: the bridge on the real buses of a companion computer.
+
+``--autopilot URL`` and ``--gcs URL`` override ``mavlink.autopilot`` / ``mavlink.gcs`` for one
+run (``--gcs ''``: no GCS link, e.g. when PX4 SITL already owns udp 14550); the autopilot link is
+always the first one.
+"""
 
 from __future__ import annotations
 
@@ -25,6 +30,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_argument(parser, "hardware.toml")
     parser.add_argument("--status-every", type=float, default=0.0, metavar="S", help="print a status line every S s")
     parser.add_argument("--record", metavar="FILE.tlog", help="record sensors and outputs (see mavnav replay)")
+    parser.add_argument("--autopilot", metavar="URL", help="autopilot link instead of mavlink.autopilot")
+    parser.add_argument("--gcs", metavar="URL", help="ground-station link instead of mavlink.gcs ('' for none)")
+
+
+def link_urls(config, args: argparse.Namespace) -> list[str]:
+    """The links to open, autopilot first: the command line's URLs over the config's."""
+    autopilot = config.mavlink.autopilot if args.autopilot is None else args.autopilot
+    gcs = config.mavlink.gcs if args.gcs is None else args.gcs
+    return [u for u in (autopilot, gcs) if u]
 
 
 def open_drivers(config, clock):
@@ -44,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     clock = MonotonicClock()
     try:
         config = load_config(args.config)
-        urls = [u for u in (config.mavlink.autopilot, config.mavlink.gcs) if u]
+        urls = link_urls(config, args)
         links = [open_link(u) for u in urls]
         bridge = build_bridge(config, clock, links, wmm_declination(), params_path(config))
         imu, gps, sonar = open_drivers(config, clock)
