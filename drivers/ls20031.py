@@ -12,8 +12,12 @@ A non-blocking state machine run by :meth:`Ls20031.poll` from the event loop:
 If the port vanishes (OSError, which includes pyserial's SerialException) the driver closes it,
 backs off (0.25 s doubling to 1 s), reopens and resends the whole configuration.
 
-Bad lines (no/incorrect checksum, junk, truncation, unparsable fields) are dropped and counted.
-No-fix sentences (GGA quality 0, RMC status V) never produce a fix.
+Bad lines (no/incorrect checksum, junk, truncation) are dropped and counted; checksummed
+sentences with implausible fields (:mod:`mavnav.drivers.nmea_fields`) too. No-fix sentences (GGA
+quality 0, RMC status V) never produce a fix. GGA and the RMC/VTG of the same epoch are paired in
+either order (:mod:`mavnav.drivers.gps_epoch`, which also says when a fix is emitted).
+With ``configure=False`` the driver skips steps 1–2 and only reads (a receiver set up elsewhere,
+or a recorded capture).
 
 Fixes are quantised to GPS_RAW_INT's resolution (1e-7°, 1 mm, 1 cm/s, 0.01°), far below the
 receiver's own (1e-4 arc-minute ≈ 0.2 m, 0.1 m, 0.01 kn), so a recorded fix replays to the
@@ -23,30 +27,19 @@ identical number.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 
 import pynmea2
 
 from mavnav.drivers import nmea
 from mavnav.drivers.buses import SerialOpener, SerialPort
 from mavnav.drivers.clock import Clock
+from mavnav.drivers.gps_epoch import EpochAssembler, GpsStats
 from mavnav.drivers.samples import GpsFix
 
-KNOT_M_S = 1852.0 / 3600.0
+__all__ = ["Ls20031", "GpsStats"]
 BAUD_SWITCH_WAIT_US = 100_000          # let PMTK251 leave the UART before closing the port
 BACKOFF_START_US, BACKOFF_MAX_US = 250_000, 1_000_000   # a reopen costs little: recover within ~1.5 s
 ACK_FLAGS = {0: "invalid command", 1: "unsupported command", 2: "action failed", 3: "success"}
-
-
-@dataclass
-class GpsStats:
-    lines: int = 0
-    bad_lines: int = 0
-    no_fix: int = 0
-    fixes: int = 0
-    acks: int = 0
-    missing_acks: int = 0
-    reconnects: int = 0
 
 
 class Ls20031:
@@ -54,7 +47,8 @@ class Ls20031:
 
     def __init__(self, opener: SerialOpener, clock: Clock, baud: int = 115200,
                  boot_bauds: tuple[int, ...] = (9600, 115200), rate_hz: int = 10, with_rmc: bool = True,
-                 latency_ms: float = 100.0, ack_timeout_s: float = 1.0, ack_retries: int = 3) -> None:
+                 latency_ms: float = 100.0, ack_timeout_s: float = 1.0, ack_retries: int = 3,
+                 configure: bool = True) -> None:
         self._open = opener
         self._clock = clock
         self.baud = baud
@@ -65,11 +59,12 @@ class Ls20031:
         self._ack_retries = ack_retries
         self.stats = GpsStats()
         self.events: deque[str] = deque(maxlen=32)   # for STATUSTEXT: acks, reconnects
-        self.state = "baud"
+        self._configure = configure
+        self.state = "baud" if configure else "open"
         self.last_line_us: int | None = None
         self._port: SerialPort | None = None
         self._lines = nmea.LineBuffer()
-        self._rmc: tuple[str, float, float] | None = None   # (utc, speed m/s, course deg)
+        self._epochs = EpochAssembler(self.stats, self.events, self._latency_us, expect_velocity=with_rmc)
         self._baud_index = 0
         self._deadline_us = 0
         self._pending: list[bytes] = []
@@ -78,7 +73,8 @@ class Ls20031:
 
     @property
     def bad_lines(self) -> int:
-        return self.stats.bad_lines + self._lines.dropped
+        """Every line dropped: unframed, bad checksum, unparsable or implausible."""
+        return self.stats.bad_lines + self._lines.dropped + self.stats.implausible + self.stats.duplicates
 
     def close(self) -> None:
         if self._port is not None:
@@ -95,11 +91,13 @@ class Ls20031:
         try:
             if self.state == "backoff":
                 if now >= self._deadline_us:
-                    self.state, self._baud_index = "baud", 0
+                    self.state, self._baud_index = ("baud" if self._configure else "open"), 0
                 return []
             if self.state == "baud":
                 self._step_baud(now)
                 return []
+            if self.state == "open":
+                self._open_running()
             fixes = self._read_lines(now)
             if self.state == "config":
                 self._step_config(now)
@@ -120,8 +118,16 @@ class Ls20031:
             return
         self._port = self._open(self.baud)
         self._lines.clear()
+        self._epochs.reset()
         self.state, self._pending, self._tries = "config", list(self._commands), 0
         self._send_next(now)
+
+    def _open_running(self) -> None:
+        """Passive start: open at the target baud and read (nothing is sent)."""
+        self._port = self._open(self.baud)
+        self._lines.clear()
+        self._epochs.reset()
+        self.state = "running"
 
     def _send_next(self, now: int) -> None:
         if not self._pending:
@@ -168,12 +174,10 @@ class Ls20031:
         data = self._port.read(4096)
         fixes = []
         for line in self._lines.feed(data) if data else ():
-            fix = self._parse_line(line, now)
-            if fix is not None:
-                fixes.append(fix)
-        return fixes
+            fixes += self._parse_line(line, now)
+        return fixes + self._epochs.due(now)
 
-    def _parse_line(self, line: str, now: int) -> GpsFix | None:
+    def _parse_line(self, line: str, now: int) -> list[GpsFix]:
         try:
             if line.startswith("$PMTK"):
                 fields = nmea.parse_pmtk(line)
@@ -181,47 +185,12 @@ class Ls20031:
                 self.last_line_us = now
                 if fields[0] == "PMTK001" and len(fields) >= 3:
                     self._on_ack(now, fields[1], int(fields[2]))
-                return None
+                return []
             msg = nmea.parse(line)
-            self.stats.lines += 1
-            self.last_line_us = now
-            if msg.sentence_type == "RMC":
-                self._on_rmc(msg)
-            elif msg.sentence_type == "GGA":
-                return self._on_gga(msg, now)
-            return None
         except (pynmea2.ParseError, ValueError, TypeError, IndexError, AttributeError):
             self.stats.bad_lines += 1
-            return None
-
-    def _on_rmc(self, msg) -> None:
-        """Keep speed and course of a valid RMC for the GGA of the same epoch."""
-        if msg.status != "A" or msg.spd_over_grnd in (None, ""):
-            self._rmc = None
-            return
-        course = float(msg.true_course) if msg.true_course not in (None, "") else 0.0
-        self._rmc = (msg.data[0], float(msg.spd_over_grnd) * KNOT_M_S, course)
-
-    def _on_gga(self, msg, now: int) -> GpsFix | None:
-        quality = int(msg.gps_qual or 0)
-        if quality <= 0 or not msg.lat or not msg.lon:
-            self.stats.no_fix += 1
-            return None
-        utc = msg.data[0]
-        speed = course = None
-        if self._rmc is not None and self._rmc[0] == utc:
-            _, speed, course = self._rmc
-        self.stats.fixes += 1
-        return GpsFix(
-            t_us=now - self._latency_us, rx_t_us=now, utc_time=utc,
-            lat_deg=_grid(msg.latitude, 1e7), lon_deg=_grid(msg.longitude, 1e7),
-            alt_msl_m=_grid(msg.altitude, 1000), geoid_sep_m=_grid(msg.geo_sep or 0.0, 1000),
-            quality=quality, satellites=int(msg.num_sats or 0), hdop=_grid(msg.horizontal_dil or 99.0, 100),
-            speed_m_s=None if speed is None else _grid(speed, 100),
-            course_deg=None if course is None else (round(course * 100) % 36000) / 100,
-        )
-
-
-def _grid(value, per_unit: float) -> float:
-    """``value`` rounded to 1/per_unit (GPS_RAW_INT's resolution for that field)."""
-    return round(float(value) * per_unit) / per_unit
+            return []
+        self.stats.lines += 1
+        self.last_line_us = now
+        talker = getattr(msg, "talker", "")
+        return self._epochs.feed(talker, msg.sentence_type, list(msg.data), now)

@@ -3,6 +3,8 @@ line assembly and strict parsing. Pure functions and one small byte buffer.
 
 pynmea2 pitfalls handled here (SPEC.md §2): junk before ``$`` would lose the line, so each line
 starts at its last ``$``; a checksum is required (``check=True``); its stream reader wants str.
+pynmea2 frames and checks the sentence; the fields are decoded here from its raw strings
+(:mod:`mavnav.drivers.nmea_fields`), because its ``latitude`` accepts any hemisphere letter.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ COMMANDS: dict[str, tuple[str | None, str]] = {
     "run": ("run_cmd", "run the bridge on the real buses of the companion computer"),
     "sitl": ("sitl_cmd", "software-in-the-loop: simulated vehicle -> real drivers -> EKF -> MAVLink"),
     "replay": ("replay_cmd", "run the estimator over a recorded .tlog"),
-    "import": ("import_cmd", "convert a PX4 ULog or ArduPilot .bin into a .tlog"),
+    "import": ("import_cmd", "convert a PX4 ULog, ArduPilot .bin or NMEA capture into a .tlog"),
     "compare": ("compare_cmd", "compare our estimate with a reference or truth"),
     "allan": ("allan_cmd", "Allan deviation of recorded IMU data, and a noise preset from it"),
     "plot": ("plot_cmd", "the thesis's figure set from a .tlog"),

@@ -1,4 +1,5 @@
-"""``mavnav import LOG -o OUT.tlog``: a PX4 ULog or ArduPilot DataFlash log into our .tlog."""
+"""``mavnav import LOG -o OUT.tlog``: a PX4 ULog, an ArduPilot DataFlash log or a raw NMEA capture
+(``.nmea``, or a ``.log`` of ``$`` lines) into our .tlog."""
 
 from __future__ import annotations
 

@@ -216,9 +216,13 @@ def import_dataflash(src: Path, dst: Path) -> ImportResult:
 
 
 def import_log(src: Path, dst: Path) -> ImportResult:
+    from mavnav.logs.nmea_import import import_nmea, looks_like_nmea  # it imports ImportResult from here
+
+    if looks_like_nmea(src):
+        return import_nmea(src, dst)
     head = src.read_bytes()[:16]
     if head.startswith(b"ULog"):
         return import_ulog(src, dst)
     if src.suffix.lower() in (".bin", ".log") or head[:2] == b"\xa3\x95":
         return import_dataflash(src, dst)
-    raise ValueError(f"{src}: neither a PX4 ULog nor an ArduPilot DataFlash .bin")
+    raise ValueError(f"{src}: neither a PX4 ULog nor an ArduPilot DataFlash .bin nor an NMEA capture")

@@ -88,10 +88,10 @@ def test_refused_command_is_reported():
 def test_bad_lines_are_dropped_and_counted():
     clock, device, link, gps = make()
     run(clock, gps, 1.5)
-    good = nmea.sentence("GPGGA,000001.000,2200.3840,S,04753.8320,W,1,09,0.90,856.0,M,-5.8,M,,")
+    good = nmea.sentence("GPGGA,000009.000,2200.3840,S,04753.8320,W,1,09,0.90,856.0,M,-5.8,M,,")
     noise = [good[:-5] + b"00\r\n", good[:30] + b"\r\n", b"\x00\x01\xfe\xff" * 10 + b"\r\n",
              good.replace(b"*", b"")]
-    empty_fields = nmea.sentence("GPGGA,000001.000,,,,,1,09,0.90,,M,,M,,")   # checksummed, but no position
+    empty_fields = nmea.sentence("GPGGA,000009.000,,,,,1,09,0.90,,M,,M,,")   # checksummed, but no position
     before_fixes, before_bad, before_no_fix = gps.stats.fixes, gps.bad_lines, gps.stats.no_fix
     gps._port._rx += b"".join(noise) + empty_fields
     gps.poll()
@@ -148,3 +148,42 @@ def test_random_bytes_never_raise_and_never_make_a_fix(data):
     gps._port.read(1 << 16)        # drain what the fake already queued
     gps._port._rx += data
     assert gps.poll() == []
+
+
+def _epoch_shapes(types):
+    """Sentence types cut into epochs at each GGA: [('GGA', 'GSA', 'RMC', 'ZDA'), ...]."""
+    shapes, current = [], []
+    for kind in types:
+        if kind == "GGA" and current:
+            shapes.append(tuple(current))
+            current = []
+        current.append(kind)
+    return shapes
+
+
+def test_fake_sends_what_the_mt3339_sends_for_the_same_pmtk314(shared_data):
+    capture = [line[3:6] for line in (shared_data / "nmea" / "mt3339.log").read_text().splitlines()
+               if line.startswith("$GP")]
+    clock = SteppedClock(0)
+    device = FakeLs20031(clock)
+    device.receive(nmea.sentence("PMTK314,0,1,0,1,1,5,0,0,0,0,0,0,0,0,0,0,0,1,0"), 9600)   # the capture's set
+    assert device.transmit(9600) == b""        # the ack is still on the wire (9600 bd)
+    wire = b""
+    for _ in range(31):
+        clock.advance_us(1_000_000)
+        wire += device.transmit(9600)
+    lines = wire.decode().split("\r\n")
+    types = [line[3:6] for line in lines if line.startswith("$GP")]
+    want, got = _epoch_shapes(capture), _epoch_shapes(types)
+    assert set(got) == set(want) == {("GGA", "GSA", "RMC", "ZDA"), ("GGA", "GSA", "GSV", "GSV", "GSV", "RMC", "ZDA")}
+    assert [len(s) > 4 for s in got[:10]] == [True] + [False] * 4 + [True] + [False] * 4   # GSV every 5th
+
+
+def test_boot_defaults_and_the_driver_configuration():
+    clock, device, _, gps = make()
+    clock.advance_us(1_000_000)
+    boot = [line[3:6] for line in device.transmit(9600).decode().split("\r\n") if line.startswith("$GP")]
+    assert boot == ["GGA", "GSA", "GSV", "GSV", "GSV", "RMC", "VTG"]   # PMTK314 default 0,1,1,1,1,5
+    fixes = run(clock, gps, 3.0)
+    assert device.output == {"GLL": 0, "RMC": 1, "VTG": 0, "GGA": 1, "GSA": 0, "GSV": 0, "ZDA": 0}
+    assert fixes[-1].speed_m_s is not None and gps.stats.velocity_missing == 0   # GGA first, RMC paired
