@@ -1,10 +1,13 @@
 """MaxBotix MB1242 (I2CXL-MaxSonar-EZ4) on I2C: a non-blocking ranging state machine.
 
-Each cycle: write the range command 0x51 → wait ≥ 80 ms (configurable; the sensor NACKs while
-ranging) → read two bytes, high byte first, in cm. :meth:`Mb1242.poll` never blocks: it does
-whichever step is due and returns a sample when a read completes. Readings outside the valid
-range (20–765 cm, or the configured limits) are marked invalid; an I2C error (OSError with any
-errno: ENXIO, EREMOTEIO...) marks the sample invalid, is counted, and restarts the cycle. Invalid
+Each cycle: write the range command 0x51 → wait ``ranging_time_ms`` (≥ 80 ms; the sensor NACKs
+while ranging) → read two bytes, high byte first, in cm, and write the next range command in the
+same poll. :meth:`Mb1242.poll` never blocks. The reads keep to a grid of one ``ranging_time_ms``
+each (100 ms: the datasheet's 10 Hz), so a poll that comes a few ms late does not slow the cycle;
+one more than 20 ms late restarts the grid (the sensor needs its 80 ms). A reading at or above
+``max_range_m`` is "no echo" (the MB1242 reports its 765 cm ceiling when it hears nothing) and one
+below ``min_range_m`` is out of range: both invalid. An I2C error (OSError with any errno:
+ENXIO, EREMOTEIO...) marks the sample invalid, is counted, and restarts the cycle. Invalid
 samples are excluded from the filter by the pipeline (SPEC.md §2).
 
 Address change (datasheet): write 0xAA, 0xA5, new 8-bit address in one transaction; the new
@@ -32,6 +35,7 @@ class SonarStats:
     readings: int = 0
     invalid: int = 0
     out_of_range: int = 0
+    no_echo: int = 0
     i2c_errors: int = 0
 
 
@@ -56,31 +60,51 @@ class Mb1242:
         self._min_cm, self._max_cm = min_range_m * 100.0, max_range_m * 100.0
         self.stats = SonarStats()
         self._commanded_us: int | None = None
+        self._due_us = 0
 
     @property
     def ranging(self) -> bool:
         return self._commanded_us is not None
 
     def poll(self) -> RangeSample | None:
-        """Send the range command or read the result when it is due; never waits."""
+        """Read the result when it is due and start the next ranging in the same call; never waits."""
         now = self._clock.now_us()
         if self._commanded_us is None:
-            try:
-                self._bus.write(self.address, bytes([RANGE_COMMAND]))
-            except OSError as exc:
-                return self._failed(now, exc)
-            self._commanded_us = now
-            return None
-        if now - self._commanded_us < self._ranging_us:
+            failed = self._command(now)
+            self._due_us = now + self._ranging_us
+            return failed
+        if now < self._due_us:
             return None
         t_us, self._commanded_us = self._commanded_us, None
         try:
             data = self._bus.read(self.address, 2)
         except OSError as exc:
             return self._failed(t_us, exc)
-        raw_cm = (data[0] << 8) | data[1]
+        # the next ranging starts now, on the cycle's grid: 10 Hz at 100 ms, not 100 ms + a poll
+        due = self._due_us + self._ranging_us
+        if due - now < MIN_RANGING_TIME_US:      # this poll came late: restart the grid from now
+            due = now + self._ranging_us
+        self._command(now)
+        self._due_us = due
+        return self._decode(t_us, (data[0] << 8) | data[1])
+
+    def _command(self, now: int) -> RangeSample | None:
+        try:
+            self._bus.write(self.address, bytes([RANGE_COMMAND]))
+        except OSError as exc:
+            return self._failed(now, exc)
+        self._commanded_us = now
+        return None
+
+    def _decode(self, t_us: int, raw_cm: int) -> RangeSample:
         self.stats.readings += 1
-        if not self._min_cm <= raw_cm <= self._max_cm:
+        if raw_cm >= self._max_cm:
+            # the MB1242 answers its ceiling (765 cm) when it hears no echo: beyond its range, or a
+            # soft or tilted surface. Never a distance, so never valid (the ceiling itself included).
+            self.stats.invalid += 1
+            self.stats.no_echo += 1
+            return RangeSample(t_us, raw_cm / 100.0, False, raw_cm, "no echo")
+        if raw_cm < self._min_cm:
             self.stats.invalid += 1
             self.stats.out_of_range += 1
             return RangeSample(t_us, raw_cm / 100.0, False, raw_cm, "out of range")
@@ -88,7 +112,7 @@ class Mb1242:
 
     def next_due_us(self) -> int:
         """When :meth:`poll` next has work: now if idle, else when the ranging time is up."""
-        return self._clock.now_us() if self._commanded_us is None else self._commanded_us + self._ranging_us
+        return self._clock.now_us() if self._commanded_us is None else self._due_us
 
     def _failed(self, t_us: int, exc: OSError) -> RangeSample:
         self.stats.i2c_errors += 1

@@ -33,6 +33,9 @@ def test_trigger_wait_read_big_endian_cm():
     assert s.valid and s.raw_cm == 70 and s.range_m == pytest.approx(0.70) and s.t_us == t0
     assert clock.now_us() - t0 >= 80_000
     fake.set_range(3.21)
+    clock.advance_us(5_000)
+    assert cycle(clock, sonar).raw_cm == 70       # already ranging when the distance changed
+    clock.advance_us(5_000)
     assert cycle(clock, sonar).raw_cm == 321
 
 
@@ -43,7 +46,29 @@ def test_poll_never_blocks_and_reports_when_it_is_due():
     clock.advance_us(99_999)
     assert sonar.poll() is None
     clock.advance_us(1)
-    assert sonar.poll() is not None and not sonar.ranging
+    assert sonar.poll() is not None and sonar.ranging      # read, and the next ranging started at once
+    assert sonar.next_due_us() == 200_000
+
+
+@pytest.mark.parametrize("poll_us", [5_000, 9_766, 10_000])
+def test_cycle_is_10_hz_whatever_the_poll_period(poll_us):
+    clock, fake, sonar = make(ranging_time_ms=100)
+    samples = []
+    while clock.now_us() < 10_000_000:
+        sample = sonar.poll()
+        if sample is not None:
+            samples.append(sample)
+        clock.advance_us(poll_us)
+    assert len(samples) >= 99 and all(s.valid for s in samples)     # reads at 0.1 … 9.9 s
+    gaps = {b.t_us - a.t_us for a, b in zip(samples, samples[1:], strict=False)}
+    assert max(gaps) - min(gaps) <= poll_us and min(gaps) >= 80_000   # on the grid, never under 80 ms
+
+
+def test_late_poll_restarts_the_grid_and_keeps_80_ms_of_ranging():
+    clock, fake, sonar = make(ranging_time_ms=100)
+    sonar.poll()
+    clock.advance_us(130_000)                     # 30 ms late
+    assert sonar.poll() is not None and sonar.next_due_us() == 230_000
 
 
 def test_nack_while_ranging_is_what_the_fake_does():
@@ -58,10 +83,25 @@ def test_out_of_range_readings_are_invalid():
     clock, fake, sonar = make(min_range_m=0.2, max_range_m=7.0)
     fake.set_range(7.5)
     s = cycle(clock, sonar)
-    assert not s.valid and s.raw_cm == 750 and s.error == "out of range"
+    assert not s.valid and s.raw_cm == 750 and s.error == "no echo"
     fake.force_raw_cm = 0
+    clock.advance_us(5_000)
     s = cycle(clock, sonar)
-    assert not s.valid and sonar.stats.out_of_range == 2
+    s = cycle(clock, sonar) if s.raw_cm != 0 else s
+    assert not s.valid and s.error == "out of range" and sonar.stats.out_of_range == 1
+
+
+@pytest.mark.parametrize("true_m", [7.65, 15.0, math.nan])
+def test_the_765_cm_ceiling_is_no_echo(true_m):
+    clock, fake, sonar = make()                   # default limits 0.20–7.65 m
+    fake.set_range(true_m)                        # at, above the range, or nothing heard
+    s = cycle(clock, sonar)
+    assert s.raw_cm == 765 and not s.valid and s.error == "no echo" and sonar.stats.no_echo == 1
+    fake.set_range(7.64)
+    clock.advance_us(5_000)
+    cycle(clock, sonar)
+    clock.advance_us(5_000)
+    assert cycle(clock, sonar).valid               # 764 cm is a distance
 
 
 @pytest.mark.parametrize("code", [errno.ENXIO, errno.EREMOTEIO, errno.EIO])
@@ -75,11 +115,19 @@ def test_i2c_error_mid_cycle_marks_invalid_counts_and_restarts(code):
     s = sonar.poll()                    # the read fails
     assert s is not None and not s.valid and math.isnan(s.range_m) and s.error == f"i2c: errno {code}"
     assert sonar.stats.i2c_errors == 1 and not sonar.ranging
-    s = cycle(clock, sonar)             # the next cycle works
-    assert s.valid and s.raw_cm == 150
-    fake.fail_next = 1                  # an error on the command itself
+    fake.fail_next = 1                  # an error on the command that restarts the cycle
     s = sonar.poll()
-    assert s is not None and not s.valid and sonar.stats.i2c_errors == 2
+    assert s is not None and not s.valid and sonar.stats.i2c_errors == 2 and not sonar.ranging
+    s = cycle(clock, sonar)             # the next cycle works
+    assert s.valid and s.raw_cm == 150 and sonar.ranging
+    clock.advance_us(100_000)
+    fake.fail_next = 0
+    fake.fail_probability = 0.0
+    original = fake.write
+    fake.write = lambda address, data: (_ for _ in ()).throw(OSError(code, "NACK"))   # the next command fails
+    assert sonar.poll().valid and sonar.stats.i2c_errors == 3 and not sonar.ranging   # the reading still counts
+    fake.write = original
+    assert sonar.poll() is None and sonar.ranging                  # the next poll starts ranging again
 
 
 def test_fake_is_strict():
