@@ -345,6 +345,22 @@ class Ekf:
         self.last_reset_reason = "GPS gate timeout: position reset to GPS"
         self._last_good_x = self.x.copy()
 
+    def reset_down(self, pos_down_m: float, sigma_m: float, reason: str) -> None:
+        """Jump the down position to ``pos_down_m`` (σ ``sigma_m``), its correlations dropped.
+
+        For a height source that must win over the estimate (the sonar re-admitted after the
+        barometer held the height); ``reset_counter`` increments so the autopilot sees the jump.
+        """
+        x, P = self.x.copy(), self.P.copy()
+        x[2] = pos_down_m
+        P[2, :] = 0.0
+        P[:, 2] = 0.0
+        P[2, 2] = sigma_m ** 2
+        self.x, self.P = x, P
+        self.reset_counter += 1
+        self.last_reset_reason = reason
+        self._last_good_x = x.copy()
+
     # -- outputs -------------------------------------------------------------------------------
     @property
     def position_ned(self) -> np.ndarray:

@@ -14,15 +14,38 @@ Policy (the thesis's, extended for model ``bias``):
   while the sonar has had no valid reading for 0.5 s: above its range).
 - Invalid sonar samples and GPS fixes without a fix never reach the filter, nor does a sonar
   reading farther than 0.5 m from both of the two before it (a spike; a real step is fused from
-  its second reading on).
+  its second reading on; after a gap of 0.5 s the first reading always waits for a second).
+- Sonar range limits: a reading at or above ``sonar_max_m`` is "no echo" (the MB1242 reports its
+  765 cm ceiling when it hears nothing), never a height, whatever the sample says (a replayed
+  record may predate that rule). :meth:`Pipeline.on_range` returns whether the reading is usable,
+  and the bridge marks DISTANCE_SENSOR invalid when it is not, so the autopilot does not fuse it
+  either.
+- Above the sonar's range the barometer holds the height. Its offset to the estimate is tracked
+  while the sonar is fused (``BARO_OFFSET_GAIN`` per reading, ≈ 2 s), so the handover is
+  continuous, as ArduPilot does when it changes height source.
+- Back in range the sonar wins: the ground is where the sonar says it is, not where a drifted
+  estimate thinks. If its reading fails the innovation gate just after a gap (> 0.5 s without a
+  usable reading: out of range, or stuck), or keeps failing it for ``SONAR_GATE_TIMEOUT_US`` while
+  it moves, the
+  down position is reset to the sonar's height (``Ekf.reset_down``; ``reset_counter`` increments,
+  as PX4's ekf2 resets to the range finder when it starts using it) instead of refusing it forever.
+- Stuck sonar: the same reading (within 1 cm) while the barometer says the vehicle climbed or
+  descended by more than k·σ within ``STUCK_WINDOW_US`` — k = ``STUCK_SIGMAS``, σ = √(σ_sonar² +
+  σ_smooth²), σ_smooth the baro σ after its low-pass (``BARO_SMOOTH_GAIN``): ≈ 0.7 m with the
+  defaults — is reported once (:attr:`Pipeline.events` → STATUSTEXT), marked invalid in
+  DISTANCE_SENSOR and excluded until the reading moves. The barometer is the witness because
+  the estimate itself is held by the stuck sonar while it is fused; for the same reason neither
+  the baro offset nor the gate-timeout reset trusts a reading that has stopped moving.
 - GPS latency: with ``gps_delay_compensation`` (model ``bias``) each fix is fused against the
   filter's state at its valid time (mavnav/state_history.py); otherwise it is fused as it arrives
-  (the thesis's choice). The history restarts whenever the filter resets.
+  (the thesis's choice). The history restarts whenever the filter resets. A sonar reading
+  (stamped when its ranging started, fused one cycle later) is moved to now the same way.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +61,13 @@ from mavnav.state_history import StateHistory
 
 SONAR_FRESH_US = 500_000
 SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
+SONAR_GATE_TIMEOUT_US = 1_000_000   # refused this long in a row: the height is reset to the sonar
+BARO_OFFSET_GAIN = 0.05      # per baro reading at 10 Hz: the offset follows the estimate in ≈ 2 s
+BARO_SMOOTH_GAIN = 0.2       # the stuck-sonar witness: baro height low-passed over ≈ 0.5 s
+STUCK_SIGMAS = 4.0
+BARO_OFFSET_MOVING_US = 2_000_000   # the baro offset learns only from a sonar whose reading moves
+STUCK_WINDOW_US = 10_000_000
+STUCK_SAME_CM = 1            # the MB1242's resolution
 
 
 @dataclass
@@ -66,7 +96,40 @@ class PipelineStats:
     timing_anomalies: int = 0
     rejected_inputs: int = 0
     sonar_spikes: int = 0
+    sonar_stuck: int = 0
+    sonar_resets: int = 0
     statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
+
+
+class StuckSonar:
+    """Same reading while the barometer moves: see the module docstring."""
+
+    def __init__(self) -> None:
+        self.raw_cm: int | None = None
+        self.run_start_us = 0          # when the reading last changed by more than 1 cm
+        self.stuck = False
+        self._heights: deque[tuple[int, float]] = deque()
+
+    def constant_since(self, t_us: int) -> bool:
+        """The reading has not moved since ``t_us``."""
+        return self.raw_cm is not None and self.run_start_us <= t_us
+
+    def update(self, raw_cm: int, t_us: int, baro_m: float | None, threshold_m: float) -> str | None:
+        """Feed one valid reading; returns a message when the verdict changes."""
+        if self.raw_cm is None or abs(raw_cm - self.raw_cm) > STUCK_SAME_CM:
+            was_stuck = self.stuck
+            self.raw_cm, self.stuck, self.run_start_us = raw_cm, False, t_us
+            self._heights.clear()
+            return "SONAR moving again: re-admitted" if was_stuck else None
+        if baro_m is None or self.stuck:
+            return None
+        self._heights.append((t_us, baro_m))
+        while self._heights[0][0] < t_us - STUCK_WINDOW_US:
+            self._heights.popleft()
+        if abs(baro_m - self._heights[0][1]) > threshold_m:
+            self.stuck = True
+            return f"SONAR stuck at {raw_cm / 100:.2f} m: excluded"
+        return None
 
 
 class Pipeline:
@@ -91,6 +154,14 @@ class Pipeline:
         self._start_height_m = 0.0
         self._history = StateHistory(round(options.gps_history_s * 1e6))
         self._resets_seen = 0
+        self.events: deque[tuple[str, str]] = deque(maxlen=16)   # (severity "warning"/"info", text)
+        self._stuck = StuckSonar()
+        self._baro_offset_m = 0.0
+        self._baro_smooth_m: float | None = None
+        self._last_fused_sonar_us: int | None = None
+        self._last_usable_range_us: int | None = None
+        self._sonar_returned = True       # the latest usable reading came after a gap (or is the first)
+        self._sonar_gated_since_us: int | None = None
 
     @property
     def initialized(self) -> bool:
@@ -108,23 +179,45 @@ class Pipeline:
             return
         self._gps.append(fix)
 
-    def on_range(self, sample: RangeSample) -> None:
-        if sample.valid and math.isfinite(sample.range_m):
-            self.stats.sonar_valid += 1
-            recent, self._recent_ranges = self._recent_ranges, [*self._recent_ranges[-1:], sample.range_m]
-            if not any(abs(sample.range_m - r) <= SONAR_SPIKE_M for r in recent):
-                # the MB1242's "large noise spikes" (thesis ch. 5.1): not fused until a second
-                # reading agrees (a real step, e.g. flying over a table, passes one sample later)
-                self.stats.sonar_spikes += 1
-                return
-            if not self.ekf.initialized:
-                self._align_ranges.append(sample)
-                del self._align_ranges[:-64]
-            # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
-            self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
-            self._sonar.append(sample)
-        else:
+    def on_range(self, sample: RangeSample) -> bool:
+        """Take a sonar reading; True if it is a usable distance (not no-echo, invalid or stuck)."""
+        if not (sample.valid and math.isfinite(sample.range_m) and sample.range_m < self.ekf.options.sonar_max_m):
             self.stats.sonar_invalid += 1
+            return False
+        t_us = sample.t_us - sample.t_us % 1000    # the policy's clock: what a replayed record keeps (ms)
+        p = self.ekf.params
+        smooth_sigma_m = p.baro_sigma_m * math.sqrt(BARO_SMOOTH_GAIN / (2.0 - BARO_SMOOTH_GAIN))
+        verdict = self._stuck.update(sample.raw_cm if sample.raw_cm >= 0 else round(sample.range_m * 100), t_us,
+                                     self._baro_smooth_m, STUCK_SIGMAS * math.hypot(p.sonar_sigma_m, smooth_sigma_m))
+        if verdict:
+            self.events.append(("warning" if self._stuck.stuck else "info", verdict))
+            if self._stuck.stuck and self.ekf.initialized:
+                # the filter followed the stuck reading while it was fused: the baro is the witness
+                self.ekf.reset_down(-(self._baro_smooth_m + self._baro_offset_m), 2 * smooth_sigma_m,
+                                    "height reset to baro: sonar stuck")
+        if self._stuck.stuck:
+            self.stats.sonar_stuck += 1
+            return False
+        previous, self._last_usable_range_us = self._last_usable_range_us, t_us
+        if previous is None or t_us - previous > SONAR_FRESH_US:
+            # back after a gap: the readings from before say nothing about this one, and a spike
+            # must not become the new height, so two fresh readings have to agree first
+            self._sonar_returned, self._recent_ranges = True, []
+        self.stats.sonar_valid += 1
+        recent, self._recent_ranges = self._recent_ranges, [*self._recent_ranges[-1:], sample.range_m]
+        if not any(abs(sample.range_m - r) <= SONAR_SPIKE_M for r in recent):
+            # the MB1242's "large noise spikes" (thesis ch. 5.1): not fused until a second
+            # reading agrees (a real step, e.g. flying over a table, passes one sample later);
+            # the autopilot is told it is invalid too
+            self.stats.sonar_spikes += 1
+            return False
+        if not self.ekf.initialized:
+            self._align_ranges.append(sample)
+            del self._align_ranges[:-64]
+        # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
+        self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
+        self._sonar.append(sample)
+        return True
 
     def on_imu(self, sample: ImuSample) -> None:
         self.stats.imu += 1
@@ -225,17 +318,68 @@ class Pipeline:
                 self._report(ekf.fuse_gps_velocity(vel, fix.t_us))
         self._gps.clear()
         for r in self._sonar:
-            self._report(ekf.fuse_sonar(r.range_m, r.t_us))
+            self._report(self._fuse_sonar(r))
         self._sonar.clear()
         t = sample.t_us
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
             self._report(ekf.fuse_mag(np.array(sample.mag_gauss), self.options.declination_rad, t))
-        if self.options.use_baro and ekf.layout.has_bias and t >= self._next_baro_us and self._ref_pressure_pa:
+        if t >= self._next_baro_us and self._ref_pressure_pa:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
-            if self._last_valid_range_us is None or t - self._last_valid_range_us > SONAR_FRESH_US:
-                h = height_above_reference(sample.pressure_pa, self._ref_pressure_pa) + self._start_height_m
-                self._report(ekf.fuse_baro(h, t))
+            self._on_baro(sample.pressure_pa, t)
+
+    def _on_baro(self, pressure_pa: float, t: int) -> None:
+        """Baro height: the stuck-sonar witness always; fused (model bias) above the sonar's range."""
+        ekf = self.ekf
+        h = height_above_reference(pressure_pa, self._ref_pressure_pa) + self._start_height_m
+        if not math.isfinite(h):
+            return
+        smooth = self._baro_smooth_m
+        self._baro_smooth_m = h if smooth is None else smooth + BARO_SMOOTH_GAIN * (h - smooth)
+        sonar_fresh = self._last_valid_range_us is not None and t - self._last_valid_range_us <= SONAR_FRESH_US
+        if sonar_fresh:
+            moving = not self._stuck.constant_since(self._last_valid_range_us - BARO_OFFSET_MOVING_US)
+            if self._last_fused_sonar_us is not None and self._sonar_gated_since_us is None and moving:
+                # the sonar holds the height: keep the baro's offset to it for a seamless handover
+                self._baro_offset_m += BARO_OFFSET_GAIN * (-float(ekf.x[2]) - h - self._baro_offset_m)
+            return
+        if self.options.use_baro and ekf.layout.has_bias:
+            self._report(ekf.fuse_baro(h + self._baro_offset_m, t))
+
+    def _sonar_cos_tilt(self) -> float:
+        """cos φ cos θ of the estimate when the sonar model corrects for tilt (as the Ekf does), else 1."""
+        o = self.ekf.options
+        if not (o.sonar_tilt_correct if o.sonar_tilt_correct is not None else o.model == "bias"):
+            return 1.0
+        w, x, y, z = self.ekf.x[6:10].tolist()
+        return w * w - x * x - y * y + z * z
+
+    def _fuse_sonar(self, r: RangeSample) -> FusionStatus:
+        """Fuse one reading; reset the height to it when the gate would refuse it for good."""
+        ekf = self.ekf
+        cos_tilt = self._sonar_cos_tilt()
+        z = r.range_m
+        t_us = r.t_us - r.t_us % 1000
+        if self.options.gps_delay_compensation:
+            # the reading is ~100 ms old (ranging + the next poll): move it to now like a GPS fix
+            z -= self._history.shift_since(t_us)[2] / cos_tilt
+        status = ekf.fuse_sonar(z, t_us)
+        if status.fused:
+            self._last_fused_sonar_us, self._sonar_gated_since_us, self._sonar_returned = t_us, None, False
+            return status
+        if status.reason != "gate":
+            return status
+        if self._sonar_gated_since_us is None:
+            self._sonar_gated_since_us = t_us
+        away = self._sonar_returned or self._last_fused_sonar_us is None
+        timed_out = (t_us - self._sonar_gated_since_us >= SONAR_GATE_TIMEOUT_US
+                     and not self._stuck.constant_since(self._sonar_gated_since_us))
+        if away or timed_out:
+            ekf.reset_down(-z * cos_tilt, ekf.params.sonar_sigma_m, f"height reset to sonar {r.range_m:.2f} m")
+            self.stats.sonar_resets += 1
+            self._last_fused_sonar_us, self._sonar_gated_since_us = t_us, None
+            self._sonar_returned = False
+        return status
 
     def _report(self, status: FusionStatus) -> None:
         self.stats.statuses[status.sensor] = status

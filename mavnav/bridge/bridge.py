@@ -84,7 +84,7 @@ class Bridge:
         self.params = ParamServer(options.system_id, options.component_id, list(param_schema()) + self._bridge_specs,
                                   self.param_value, self.apply_params, persist or (lambda values: None), self.notify)
         self.sinks: list = []          # callables(bytes) that see every frame we send (recorder)
-        self.recorders: list = []      # objects with imu(sample) / gps(fix), fed raw sensor samples
+        self.recorders: list = []      # objects with imu(sample) / gps(fix) / range(sample), fed raw samples
 
     # -- parameters --------------------------------------------------------------------------------
     def param_value(self, name: str) -> float:
@@ -160,11 +160,16 @@ class Bridge:
                 self.notify(mavlink2.MAV_SEVERITY_INFO, f"EKF: {status.sensor} accepted again")
 
     def on_range(self, sample: RangeSample) -> None:
+        for recorder in self.recorders:
+            recorder.range(sample)
         if sample.valid:
             self.health.seen("sonar", sample.t_us)
-        self.pipeline.on_range(sample)
+        usable = self.pipeline.on_range(sample)      # False for no echo (the ceiling) and a stuck sonar
+        while self.pipeline.events:
+            severity, text = self.pipeline.events.popleft()
+            self.notify(mavlink2.MAV_SEVERITY_WARNING if severity == "warning" else mavlink2.MAV_SEVERITY_INFO, text)
         o = self.options
-        self.send(messages.distance_sensor(sample.t_us // 1000, sample.range_m, sample.valid, o.sonar_min_m,
+        self.send(messages.distance_sensor(sample.t_us // 1000, sample.range_m, usable, o.sonar_min_m,
                                            o.sonar_max_m, self.ekf.params.sonar_sigma_m))
 
     def _due(self, name: str, now_us: int, rate_hz: float) -> bool:

@@ -3,9 +3,12 @@
 Raw sensors go in as standard messages from our component: HIGHRES_IMU per IMU sample (accel m/s²,
 gyro rad/s, mag gauss, abs_pressure hPa, temperature; time_usec = the sample's time), GPS_RAW_INT
 per fix (time_usec = the fix's validity time; the frame's tlog stamp is when it arrived),
-DISTANCE_SENSOR per sonar reading (as sent). Everything the bridge sends (ODOMETRY,
-ATTITUDE_QUATERNION, HEARTBEAT, ...) follows through the bridge's sinks. Frames are written in the
-order things happened, which is what replay needs to reproduce the live run exactly.
+DISTANCE_SENSOR per sonar reading twice: as the driver read it (``id`` = ``RAW_RANGE_ID``, only
+in the record, so replay sees what the live pipeline saw) and as sent (``id`` 0, where a reading
+the pipeline refused — a spike, a stuck sonar — is marked invalid for the autopilot). Everything
+the bridge sends (ODOMETRY, ATTITUDE_QUATERNION, HEARTBEAT, ...) follows through the bridge's
+sinks. Frames are written in the order things happened, which is what replay needs to reproduce
+the live run exactly.
 """
 
 from __future__ import annotations
@@ -14,6 +17,8 @@ from pathlib import Path
 
 from mavnav.bridge import messages
 from mavnav.logs.tlog import TlogWriter
+
+RAW_RANGE_ID = 1        # DISTANCE_SENSOR.id of the driver's own reading in a record
 
 
 class Recorder:
@@ -33,6 +38,12 @@ class Recorder:
 
     def gps(self, fix) -> None:
         self.writer.write(fix.rx_t_us, self._encode(messages.gps_raw_int(fix)))
+
+    def range(self, sample) -> None:
+        o = self._bridge.options
+        msg = messages.distance_sensor(sample.t_us // 1000, sample.range_m, sample.valid, o.sonar_min_m, o.sonar_max_m,
+                                       self._bridge.ekf.params.sonar_sigma_m, sensor_id=RAW_RANGE_ID)
+        self.writer.write(self._clock.now_us(), self._encode(msg))
 
     def truth(self, t_us: int, pos_ned, vel_ned, quat, rates) -> None:
         """SITL truth as the reference (component 1's LOCAL_POSITION_NED and ATTITUDE_QUATERNION)."""

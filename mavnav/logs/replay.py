@@ -21,6 +21,7 @@ from mavnav.config import Config
 from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.clock import SteppedClock
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.logs.recorder import RAW_RANGE_ID
 from mavnav.logs.tlog import TlogWriter, read_sensors
 
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
@@ -109,6 +110,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     bridge.sinks.append(lambda frame: writer.write(clock.now_us(), frame))
     result = ReplayResult()
     tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
+    raw_ranges = False        # a record holds the driver's readings (RAW_RANGE_ID): use only those
     for n, (stamp, msg) in enumerate(read_sensors(src, others=())):
         kind = msg.get_type()
         if kind not in SENSORS:
@@ -128,6 +130,9 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
             bridge.on_gps(gps_from_message(msg, stamp))
             result.gps += 1
         elif kind == "DISTANCE_SENSOR":
+            raw_ranges = raw_ranges or msg.id == RAW_RANGE_ID
+            if raw_ranges and msg.id != RAW_RANGE_ID:
+                continue
             bridge.on_range(range_from_message(msg))
             result.ranges += 1
         if progress and n % 20000 == 0:
