@@ -63,3 +63,15 @@ def test_stuck_sonar_is_reported_excluded_and_readmitted_when_it_moves(tmp_path)
     assert len(stuck_sent) > 50                             # the autopilot is told it is invalid too
     assert down_errors(run.sim, 22.0, 27.0).max() < 0.6     # the baro, not the stuck 3 m
     assert down_errors(run.sim, 34.0, 38.0).max() < 0.05
+
+
+def baro_drifts_2_m(sim):
+    sim.world.imu_model._baro_drift -= 22.0       # Pa: the barometer now reads ≈ 2 m high
+
+
+def test_back_in_range_a_drifted_height_is_reset_to_the_sonar_not_refused(tmp_path):
+    run = run_with_faults(tmp_path, "hover", 43.0, actions=[(22.0, baro_drifts_2_m)], wrap=flight(ABOVE))
+    assert down_errors(run.sim, 28.0, 30.0).min() > 1.0        # up there the estimate follows the baro
+    assert down_errors(run.sim, 38.0, 43.0).max() < 0.05        # the ground is where the sonar says
+    assert any(t.startswith("EKF reset") and "height reset to sonar" in t for t in run.texts)
+    assert run.sim.bridge.pipeline.stats.statuses["sonar"].fused
