@@ -63,13 +63,14 @@ class FakeAutopilot:
         self._boot(clock.now_us())
 
     def _boot(self, now_us: int) -> None:
-        self._boot_us = now_us
+        self.boot_us = now_us
         self._down_until_us = 0
         self._next: dict = {}
         self._param_queue: deque[int] = deque()
         self._texts_due = list(self.profile.boot_texts)
         self.origin: tuple[int, int, int] | None = None
         self.home = False
+        self.home_at: tuple[int, int, int] | None = None
         self.fused = False
         self._good_since_us: int | None = None
         self._last_odometry_us: int | None = None
@@ -142,7 +143,7 @@ class FakeAutopilot:
                 self._write(raw_frame(msg_id, self.mav))
         if self._every("timesync", p.timesync_period_us, now):
             self._write(apm.MAVLink_timesync_message(0, now * 1000))
-        while self._texts_due and now - self._boot_us >= self._texts_due[0][0] * 1e6:
+        while self._texts_due and now - self.boot_us >= self._texts_due[0][0] * 1e6:
             _, severity, text = self._texts_due.pop(0)
             self._text(severity, text)
         if p.name == "ardupilot":
@@ -233,7 +234,7 @@ class FakeAutopilot:
             self._write(self._origin_message(now))
         elif kind == "SET_HOME_POSITION":
             self.home = True
-            self._home_at = (msg.latitude, msg.longitude, msg.altitude)
+            self.home_at = (msg.latitude, msg.longitude, msg.altitude)
             self._write(stream_message("HOME_POSITION", now, self))
 
     def _origin_message(self, now: int):

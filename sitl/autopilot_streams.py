@@ -28,11 +28,11 @@ def stream_message(kind: str, now_us: int, fake):
     """One message of a stream, from the fake autopilot ``fake`` (its profile, state and clock)."""
     p = fake.profile
     msg = zero_message(kind)
-    boot_ms = (now_us - fake._boot_us) // 1000
+    boot_ms = (now_us - fake.boot_us) // 1000
     if "time_boot_ms" in msg.fieldnames:
         msg.time_boot_ms = boot_ms & 0xFFFFFFFF
     if "time_usec" in msg.fieldnames:
-        msg.time_usec = now_us - fake._boot_us
+        msg.time_usec = now_us - fake.boot_us
     if kind == "HEARTBEAT":
         msg.type, msg.autopilot = apm.MAV_TYPE_QUADROTOR, p.autopilot
         msg.base_mode, msg.custom_mode, msg.system_status, msg.mavlink_version = (p.base_mode, p.custom_mode,
@@ -63,7 +63,7 @@ def stream_message(kind: str, now_us: int, fake):
         msg.voltages = [4050] * 4 + [65535] * 6
         msg.current_battery, msg.battery_remaining = -1, 100
     elif kind == "HOME_POSITION":
-        lat, lon, alt = getattr(fake, "_home_at", None) or fake.origin or (0, 0, 0)
+        lat, lon, alt = fake.home_at or fake.origin or (0, 0, 0)
         msg.latitude, msg.longitude, msg.altitude = lat, lon, alt
         msg.q = [1.0, 0.0, 0.0, 0.0]
     elif kind == "EXTENDED_SYS_STATE":

@@ -11,7 +11,10 @@
   ArduPilot's EKF_STATUS_REPORT (193, ardupilotmega dialect, so an unknown frame to our common
   codec and read from its payload): EKF_POS_HORIZ_REL with EKF_VELOCITY_HORIZ and not
   EKF_UNINITIALIZED. With the recipe's EK3_SRC1_POSXY = 6 (ExternalNav) only our ODOMETRY can
-  set them; with the autopilot's own GPS as well these flags say nothing about us.
+  set them; with the autopilot's own GPS as well these flags say nothing about us. Its texts say
+  it too: "EKF3 IMU0 is using external nav data" (fused), "PreArm: VisOdom: not healthy" (not).
+  At default stream rates a companion port gets no EKF_STATUS_REPORT, so the bridge asks for it
+  at 1 Hz once per session (:meth:`AutopilotView.stream_requests`).
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ class AutopilotView:
         self.has_home = False
         self.origin: tuple[int, int, int] | None = None     # lat, lon degE7, alt mm (its GPS_GLOBAL_ORIGIN)
         self.fused: bool | None = None                      # None until it has said
+        self._requested_session = 0
 
     def is_autopilot(self, msg) -> bool:
         return frame_source(msg) == (self.system_id, AUTOPILOT_COMPONENT)
@@ -82,10 +86,26 @@ class AutopilotView:
             self.origin = (msg.latitude, msg.longitude, msg.altitude)
         elif kind == "ESTIMATOR_STATUS":
             self.fused = px4_fuses(msg.flags)
+        elif kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "replace")
+            if "is using external nav data" in text:
+                self.fused = True
+            elif "VisOdom: not healthy" in text:
+                self.fused = False
         elif kind == f"UNKNOWN_{EKF_STATUS_REPORT_ID}":
             flags = ekf_status_flags(msg)
             if flags is not None:
                 self.fused = ardupilot_fuses(flags)
+
+    def stream_requests(self, now_us: int) -> list:
+        """Once per session of an ArduPilot: MAV_CMD_SET_MESSAGE_INTERVAL for EKF_STATUS_REPORT at 1 Hz."""
+        if (not self.alive(now_us) or self.autopilot_type != mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA
+                or self._requested_session == self.sessions):
+            return []
+        self._requested_session = self.sessions
+        return [mavlink2.MAVLink_command_long_message(self.system_id, self.component_id,
+                                                      mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                      EKF_STATUS_REPORT_ID, 1_000_000, 0, 0, 0, 0, 0)]
 
     def fusion_text(self, now_us: int) -> str:
         if not self.alive(now_us):

@@ -327,7 +327,7 @@ class Bridge:
             request = self.timesync.request(now, self.options.system_id, self.autopilot.component_id)
             if request is not None:
                 self.send(request, [autopilot_link])
-            for msg in self.origin.due(now, self._origin_fields(), now):
+            for msg in self.origin.due(now, self._origin_fields(), now) + self.autopilot.stream_requests(now):
                 self.send(msg, [autopilot_link])
 
     def pace(self) -> None:

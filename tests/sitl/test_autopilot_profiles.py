@@ -37,6 +37,9 @@ def test_the_matching_profile_is_fused(tmp_path, fake, replace):
     assert sim.autopilot.fused and sim.bridge.autopilot.fused
     if fake == "ardupilot":
         assert "EKF3 IMU0 is using external nav data" in sim.autopilot.texts_sent
+        # at default stream rates ArduPilot sends no EKF_STATUS_REPORT on a companion port: we ask
+        asked = [(c.command, c.param1) for c in sim.autopilot.of("COMMAND_LONG")]
+        assert asked.count((apm.MAV_CMD_SET_MESSAGE_INTERVAL, 193.0)) == 1
     assert "timesync rtt" in line
 
 

@@ -78,10 +78,13 @@ class Endpoint:
                 and (component is None or m.get_srcComponent() == component)]
 
 
-def replay(tmp_path: Path, shared_data: Path, autopilot: str, gcs_capture: bool = True):
-    """Run the bridge beside both captures of ``autopilot``: (bridge, autopilot end, gcs end, seconds)."""
-    ap = Endpoint(capture(shared_data, autopilot, "companion-link"))
-    gcs = Endpoint(capture(shared_data, autopilot, "gcs-link") if gcs_capture else [])
+def replay(tmp_path: Path, shared_data: Path, autopilot: str, gcs_capture: bool = True, until_s: float = 1e9):
+    """Run the bridge beside both captures of ``autopilot`` (their first ``until_s`` seconds):
+    (bridge, autopilot end, gcs end, seconds)."""
+    def window(link):
+        return [row for row in capture(shared_data, autopilot, link) if row[0] <= until_s * 1e6]
+    ap = Endpoint(window("companion-link"))
+    gcs = Endpoint(window("gcs-link") if gcs_capture else [])
     links = [UdpLink(parse_url(ap.url)), UdpLink(parse_url(gcs.url))]
     clock, _, bridge = make_bridge(tmp_path, links)
     seconds = max(ap.frames[-1][0], gcs.frames[-1][0] if gcs.frames else 0) / 1e6 + 2.0

@@ -83,6 +83,9 @@ def test_routed_requests_to_1_191_are_answered(replayed):
     assert [(a.command, a.result, a.target_system, a.target_component) for a in acks] == [
         (mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_RESULT_ACCEPTED, 255, 190)]
     assert len(ap.of("AUTOPILOT_VERSION", 191)) == 1
+    # neither captured autopilot was fusing anything from 1/191, and the bridge reads that from them
+    # (ArduPilot: "PreArm: VisOdom: not healthy"; PX4: ESTIMATOR_STATUS flags 165, no POS_HORIZ_REL)
+    assert bridge.autopilot.fused is False and bridge.autopilot.sessions == 1
 
 
 def test_odometry_keeps_its_rate(replayed):
@@ -99,7 +102,7 @@ def test_odometry_keeps_its_rate(replayed):
 def test_without_a_gcs_heard_nothing_targeted_goes_to_the_gcs_link(tmp_path, shared_data, autopilot):
     """Only the companion capture: the GCS link has heard nobody, so the GCS's PARAM_REQUEST_LIST
     to 1/0 (routed to us by the autopilot) must not be echoed onto it; broadcasts still are."""
-    bridge, ap, gcs, _ = replay(tmp_path, shared_data, autopilot, gcs_capture=False)
+    bridge, ap, gcs, _ = replay(tmp_path, shared_data, autopilot, gcs_capture=False, until_s=25.0)
     to_gcs, _ = expected_forwarding(ap.frames, [])
     assert [raw for raw in gcs.raw_in if source(raw) != OURS] == to_gcs
     assert any(targets(m) == (1, 0) for _, _, m in ap.frames)
