@@ -263,6 +263,10 @@ class Bridge:
             source = frame_source(msg)
             if source == (self.options.system_id, self.options.component_id):
                 self.stats.loops += 1          # our own frame came back: a loop in the network
+                if self.stats.loops == 1:
+                    self.notify(mavlink2.MAV_SEVERITY_WARNING, f"frames with our ids {source[0]}/{source[1]} "
+                                                               f"arrive on {link.name}: a routing loop, or "
+                                                               f"another node uses our ids")
                 continue
             if isinstance(msg, mavlink2.MAVLink_unknown):
                 self.stats.unknown += 1

@@ -44,6 +44,8 @@ def test_bad_addresses_are_routed_or_dropped_by_the_rules_and_counted(tmp_path):
         assert not gcs.of("COMMAND_ACK")
         assert not autopilot.of("PARAM_REQUEST_READ") and bridge.routes.unroutable == unroutable + 1
         assert bridge.stats.loops == loops + 1
+        assert any(t.startswith("frames with our ids 1/191 arrive on udpout:127.0.0.1:")
+                   for t in joined_texts(autopilot.of("STATUSTEXT")))
         assert bridge.stats.unknown == unknown + 1
         assert any(bytes(m.get_msgbuf())[7:10] == (380).to_bytes(3, "little") for m in autopilot.received)
         assert bridge.stats.handler_errors == 0
