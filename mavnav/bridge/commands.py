@@ -14,9 +14,10 @@ sender), sent before whatever the command produces:
   after the ACK has gone; 0 asks nothing of us (ACCEPTED); shutdown/bootloader are UNSUPPORTED.
 - Everything else: UNSUPPORTED.
 
-A command to component 0 (every component of our system) is carried out only when we support
-it and is then acked; an unsupported one gets no ACK, so we never contradict the autopilot's
-own answer to, say, an arming command.
+A command to component 0 (every component of our system) is acked only when we carried it out
+(ACCEPTED): an unsupported one, or a REQUEST_MESSAGE / SET_MESSAGE_INTERVAL for a message that is
+not ours, gets no ACK, so we never contradict the autopilot's own answer to, say, an arming
+command or MAVProxy's `messageinterval ATTITUDE` (both sent to 1/0).
 
 MAVLink FTP to our component gets an immediate NAK: we have no file system to offer, and
 MAVProxy's and QGroundControl's parameter download then fall back to PARAM_REQUEST_LIST at once
@@ -93,8 +94,8 @@ class CommandServer:
             result, replies, after = mavlink2.MAV_RESULT_DENIED, [], None    # NaN where we need a number
         else:
             result, replies, after = self._run(command, msg)
-        if result == mavlink2.MAV_RESULT_UNSUPPORTED and not explicit:
-            return Outcome()
+        if result != mavlink2.MAV_RESULT_ACCEPTED and not explicit:
+            return Outcome()             # to every component: a refusal is the autopilot's to say
         self.acks[command] = result
         ack = mavlink2.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(),
                                                   msg.get_srcComponent())

@@ -144,3 +144,19 @@ def test_ftp_gets_an_immediate_nak(setup):
     payload = bytes(r.payload)
     assert int.from_bytes(payload[0:2], "little") == 6 and payload[3] == 129 and payload[5] == 4
     assert payload[4] == 1 and payload[12] == 10           # one byte of data: FileNotFound
+
+
+def test_a_command_to_component_0_that_is_not_ours_gets_no_ack_from_us(setup):
+    """MAVProxy's `long` and `messageinterval` send to 1/0: the autopilot answers for its own
+    messages, and a DENIED from 1/191 beside its ACCEPTED would contradict it."""
+    gcs, clock, bridge = setup
+    request, interval = mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
+    extended_sys_state = mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+    assert command(gcs, bridge, clock, extended_sys_state, cmd=request, component=0) == []
+    assert command(gcs, bridge, clock, mavlink2.MAVLINK_MSG_ID_ATTITUDE, 100_000, cmd=interval, component=0) == []
+    assert command(gcs, bridge, clock, float("nan"), cmd=request, component=0) == []
+    # one of our streams is ours to answer, also through component 0
+    assert command(gcs, bridge, clock, mavlink2.MAVLINK_MSG_ID_ODOMETRY, 50_000, cmd=interval, component=0) == [
+        (interval, ACCEPTED)]
+    # addressed to us, the refusal is still said
+    assert command(gcs, bridge, clock, extended_sys_state, cmd=request) == [(request, DENIED)]
