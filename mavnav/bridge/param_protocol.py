@@ -10,7 +10,8 @@
   persisted. A refused one (NaN, inf, ≤ 0 sigma, out of bounds, not REAL32) is answered with
   PARAM_VALUE carrying the unchanged value plus a STATUSTEXT saying why. An unknown name has no
   value to send back, so it gets the STATUSTEXT only (a PARAM_VALUE would make a ground station
-  believe the parameter exists).
+  believe the parameter exists); sent to component 0 it is another component's parameter
+  (MAVProxy sets the autopilot's that way) and gets nothing.
 - Only messages addressed to our system and to our component (or component 0) are handled; the
   router (``routing.py``) decides that, and :meth:`ParamServer.for_us` checks again without
   assuming the message has target fields (PARAM_VALUE and PARAM_EXT_* have none).
@@ -94,6 +95,8 @@ class ParamServer:
         name = convert.param_name(msg.param_id)
         index = self._index.get(name)
         if index is None:
+            if msg.target_component != self.component_id:
+                return []                # to every component: another one's parameter, not unknown
             self.refused += 1
             self._notify(mavlink2.MAV_SEVERITY_WARNING, f"PARAM_SET {name}: unknown parameter")
             return []

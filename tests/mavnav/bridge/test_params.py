@@ -135,3 +135,17 @@ def test_kill_9_during_writes_leaves_a_readable_file(tmp_path):
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         assert set(load_values(path)) == {"EKF_GPS_XY_SIG", "EKF_SONAR_SIG"}
+
+
+def test_a_set_of_another_components_parameter_through_component_0_is_not_called_unknown(setup):
+    """A GCS setting an autopilot parameter with target component 0 (MAVProxy's default) reaches us
+    too: it is not ours, so no "unknown parameter" warning in the ground station's console."""
+    gcs, clock, bridge, _ = setup
+    refused = bridge.params.refused
+    values, texts = exchange(gcs, bridge, clock, lambda: gcs.mav.param_set_send(1, 0, b"RNGFND1_MAX", 7.65, REAL32),
+                             0.6)
+    assert values == [] and not [t for t in texts if "RNGFND1_MAX" in t], texts
+    assert bridge.params.refused == refused
+    # one of ours through component 0 is still set
+    values, _ = exchange(gcs, bridge, clock, lambda: gcs.mav.param_set_send(1, 0, b"EKF_SONAR_SIG", 0.05, REAL32))
+    assert [(v.param_id, v.param_value) for v in values] == [("EKF_SONAR_SIG", pytest.approx(0.05))]
