@@ -12,7 +12,7 @@
   value to send back, so it gets the STATUSTEXT only (a PARAM_VALUE would make a ground station
   believe the parameter exists); sent to component 0 it is another component's parameter
   (MAVProxy sets the autopilot's that way) and gets nothing.
-- Only messages addressed to our system and to our component (or component 0) are handled; the
+- Only messages addressed to our system (or 0) and to our component (or component 0) are handled; the
   router (``routing.py``) decides that, and :meth:`ParamServer.for_us` checks again without
   assuming the message has target fields (PARAM_VALUE and PARAM_EXT_* have none).
 """
@@ -60,7 +60,7 @@ class ParamServer:
         return {s.name: self._get(s.name) for s in self.specs}
 
     def for_us(self, msg) -> bool:
-        return (getattr(msg, "target_system", None) == self.system_id
+        return (getattr(msg, "target_system", None) in (self.system_id, 0)
                 and getattr(msg, "target_component", None) in (self.component_id, 0))
 
     def handle(self, msg, now_us: int) -> list:

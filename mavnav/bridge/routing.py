@@ -6,12 +6,13 @@
   every other link and is ours to process too.
 - A message with a target goes only to the links where that target was heard (component 0:
   any component of that system); an unknown addressee gets nothing (counted as unroutable).
-- It is ours when addressed to our system and our component, or to our system and component 0.
+- It is ours when addressed to our system (or system 0, every system) and to our component or
+  component 0: the routing guide's "components are expected to process ... broadcast messages".
 - A message from our own (system, component) is a loop: dropped and counted.
 - A frame the dialect does not know (pymavlink's ``UNKNOWN_<id>``) has no known target fields:
   it is forwarded as a broadcast, never handed to a handler.
 
-``Route.addressed`` says the message named us (our system, component ours or 0); only such
+``Route.addressed`` says the message named us (system ours or 0, component ours or 0); only such
 messages reach the handlers that need a target (PARAM_*, COMMAND_*, FTP), so a PARAM_VALUE,
 which has no target, never reaches the parameter server.
 """
@@ -29,7 +30,7 @@ from mavnav.bridge.dialect_ext import timesync_target
 class Route:
     forward_to: tuple        # links to send the frame on, unchanged
     local: bool              # ours to look at (broadcast or addressed to us)
-    addressed: bool          # addressed to our system, and to our component or component 0
+    addressed: bool          # addressed to our system or 0, and to our component or component 0
 
 
 def message_target(msg) -> tuple[int, int] | None:
@@ -86,9 +87,11 @@ class RouteTable:
     def route(self, msg, from_link, links: list) -> Route:
         target = message_target(msg)
         others = [link for link in links if link is not from_link]
-        if target is None or target[0] == 0:
+        if target is None:
             return Route(tuple(others), True, False)
         system, component = target
+        if system == 0:        # every system: forwarded everywhere, and ours if the component is
+            return Route(tuple(others), True, component in (self.component_id, 0))
         addressed = system == self.system_id and component in (self.component_id, 0)
         if system == self.system_id and component == self.component_id:
             return Route((), True, True)

@@ -72,3 +72,21 @@ def test_param_set_is_answered_on_every_link(tmp_path):
         for peer in (autopilot, gcs):      # a second GCS behind the autopilot sees the change too
             values = [m for m in peer.of("PARAM_VALUE") if m.get_srcComponent() == 191]
             assert [(v.param_id, v.param_value) for v in values] == [("EKF_MAG_SIG", pytest.approx(0.3))]
+
+
+def test_a_broadcast_to_every_system_is_ours_to_process_too(tmp_path):
+    """target 0/0 (a script that has not heard a heartbeat yet): the routing guide's "components are
+    expected to process ... broadcast messages": our list and our version come back, the autopilot
+    gets the request forwarded, and a command we do not support is still left to the autopilot."""
+    with two_links(tmp_path) as (autopilot, gcs, clock, bridge):
+        gcs.mav.param_request_list_send(0, 0)
+        gcs.mav.command_long_send(0, 0, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        gcs.mav.command_long_send(0, 0, mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        settle(bridge, clock, [autopilot, gcs], 1.0)
+        ours = [m for m in gcs.received if m.get_srcComponent() == 191]
+        assert len([m for m in ours if m.get_type() == "PARAM_VALUE"]) == len(bridge.params.specs)
+        assert [(m.command, m.result) for m in ours if m.get_type() == "COMMAND_ACK"] == [
+            (mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_RESULT_ACCEPTED)]
+        assert [m.get_type() for m in ours if m.get_type() == "AUTOPILOT_VERSION"] == ["AUTOPILOT_VERSION"]
+        assert len(autopilot.of("PARAM_REQUEST_LIST")) == 1 and len(autopilot.of("COMMAND_LONG")) == 2
