@@ -7,6 +7,8 @@
   57600-bd radio.
 - A text longer than 50 characters goes as MAVLink 2 chunks: the same non-zero ``id``,
   ``chunk_seq`` 0, 1, ... (QGroundControl and MAVProxy join them); a short text has id 0.
+- A text is cut to ``MAX_CHARS`` (ending "..."): an exception's text can be any length, and
+  more than 255 chunks do not fit ``chunk_seq`` (uint8); a few hundred would flood a radio.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from mavnav.bridge import convert, messages
 PREFIX = "mavnav: "
 PERIOD_US = 500_000
 REPEAT_US = 5_000_000
+MAX_CHARS = 200                # with the prefix: at most 5 chunks
 
 
 class StatusTexts:
@@ -43,7 +46,10 @@ class StatusTexts:
             return []
         self._next_us = now_us + self._period_us
         severity, text = self._queue.popleft()
-        chunks = convert.statustext_chunks(self._prefix + text)
+        text = self._prefix + text
+        if len(text) > MAX_CHARS:
+            text = text[:MAX_CHARS - 3] + "..."
+        chunks = convert.statustext_chunks(text)
         text_id = 0
         if len(chunks) > 1:
             self._next_id = self._next_id % 65535 + 1          # 1…65535: 0 means "not chunked"

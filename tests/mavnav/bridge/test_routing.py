@@ -90,3 +90,19 @@ def test_a_broadcast_to_every_system_is_ours_to_process_too(tmp_path):
             (mavlink2.MAV_CMD_REQUEST_MESSAGE, mavlink2.MAV_RESULT_ACCEPTED)]
         assert [m.get_type() for m in ours if m.get_type() == "AUTOPILOT_VERSION"] == ["AUTOPILOT_VERSION"]
         assert len(autopilot.of("PARAM_REQUEST_LIST")) == 1 and len(autopilot.of("COMMAND_LONG")) == 2
+
+
+def test_a_huge_error_text_is_cut_short_not_fatal(tmp_path):
+    """A handler's exception can carry any text (a numpy repr, a peer's bytes): more than 255
+    chunks do not fit chunk_seq (uint8), and hundreds of chunks would flood a radio."""
+    with two_links(tmp_path) as (autopilot, gcs, clock, bridge):
+        def broken(msg, link, now_us):
+            raise ValueError("x" * 20_000)
+        bridge._handlers["TIMESYNC"] = (broken, False)
+        autopilot.mav.timesync_send(0, 1000)
+        settle(bridge, clock, [autopilot, gcs], 1.0)
+        chunks = [m for m in gcs.of("STATUSTEXT") if m.id != 0]
+        assert 1 < len(chunks) <= 5, len(chunks)
+        text = joined_texts(gcs.of("STATUSTEXT"))
+        assert any(t.startswith("TIMESYNC handler failed: ValueError: xxx") and t.endswith("...") for t in text)
+        assert gcs.of("ODOMETRY")
