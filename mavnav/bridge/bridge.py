@@ -164,8 +164,9 @@ class Bridge:
     def restart_filter(self) -> None:
         """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN for us: a new filter and pipeline, same options and values.
 
-        It aligns again and takes a new origin from the next good fix (or the config's);
-        ``reset_counter`` goes on from the old filter's plus one, so the autopilot sees the jump.
+        It aligns again and takes a new origin from the next good fix (or the config's), which the
+        autopilot is told again as after a real restart; ``reset_counter`` goes on from the old
+        filter's plus one, so the autopilot sees the jump.
         """
         old = self.ekf
         ekf = Ekf(old.options, old.params)
@@ -173,6 +174,7 @@ class Bridge:
         ekf.last_reset_reason = "restarted by command"
         self.pipeline = Pipeline(ekf, self.pipeline.options, self.on_fusion)
         self.ekf = ekf
+        self.origin = OriginSender(self.autopilot, self.notify)      # the new origin goes to the autopilot
         self._next.update(odometry=0, attitude=0)
 
     def _message_on_request(self, message_id: int):

@@ -1,5 +1,7 @@
 """The origin handed to the autopilot, and TIMESYNC both ways, against a pymavlink autopilot (1/1)."""
 
+import dataclasses
+
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -73,3 +75,20 @@ def test_timesync_reply_names_the_requester_and_our_requests_measure_the_link(tm
         assert "timesync rtt" in bridge.timesync.summary()
         # our replies stay on the autopilot's link: the GCS never sees them
         assert not [m for m in gcs.of("TIMESYNC") if m.get_srcComponent() == 191]
+
+
+def test_a_filter_restarted_by_command_tells_the_autopilot_its_new_origin(tmp_path):
+    """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN restarts our filter, which takes a new origin from the next
+    fix (metres from the old one, by GPS noise): the autopilot must get it, as after a real restart."""
+    with two_links(tmp_path) as (autopilot, gcs, clock, bridge):
+        ap = Autopilot(autopilot, clock)
+        drive(bridge, clock, 3.0, peers=[gcs], on_pump=ap, pump_every_s=0.01)
+        assert len(autopilot.of("SET_GPS_GLOBAL_ORIGIN")) == 1
+        gcs.mav.command_long_send(1, 191, mavlink2.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 0, 1, 0, 0, 0, 0, 0)
+
+        def moved(t):                                   # 22 m north of the first origin
+            return dataclasses.replace(fix_at(t), lat_deg=fix_at(t).lat_deg + 0.0002)
+        drive(bridge, clock, 4.0, peers=[gcs], on_pump=ap, pump_every_s=0.01, gps=moved)
+        assert [a.result for a in gcs.of("COMMAND_ACK")] == [mavlink2.MAV_RESULT_ACCEPTED]
+        sent = autopilot.of("SET_GPS_GLOBAL_ORIGIN")
+        assert len(sent) == 2 and sent[1].latitude == round(moved(0).lat_deg * 1e7)
