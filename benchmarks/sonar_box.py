@@ -3,7 +3,7 @@
 Each seed runs the user's command, ``mavnav sitl --scenario box --speedup max --seed N --gcs ''``
 (plus ``--quiet --record``), and reads the error table it prints. The record then says what the
 autopilot was told: every DISTANCE_SENSOR we sent is matched with the truth height at its time
-(LOCAL_POSITION_NED from component 1), and one marked valid (signal_quality ≠ 1 and
+(LOCAL_POSITION_NED from component 1, 10 Hz, interpolated), and one marked valid (signal_quality ≠ 1 and
 current_distance inside min…max, the test both autopilots apply) while the vehicle was at or
 above the sonar's maximum is counted. STATUSTEXTs give the height resets and stuck-sonar reports.
 
@@ -13,7 +13,6 @@ above the sonar's maximum is counted. STATUSTEXTs give the height resets and stu
 from __future__ import annotations
 
 import argparse
-import bisect
 import re
 import subprocess
 import sys
@@ -22,6 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np  # noqa: E402
 from report import emit, header  # noqa: E402
 
 from mavnav.logs.tlog import read_tlog  # noqa: E402
@@ -41,18 +41,19 @@ def run_seed(seed: int, folder: Path) -> dict:
         if kind == "LOCAL_POSITION_NED" and msg.get_srcComponent() == 1:
             truth_ms.append(msg.time_boot_ms)
             truth_h.append(-msg.z)
-        elif kind == "DISTANCE_SENSOR" and msg.get_srcComponent() == 191:
-            sent.append(msg)
+        elif kind == "DISTANCE_SENSOR" and msg.get_srcComponent() == 191 and msg.id == 0:
+            sent.append(msg)          # what went to the autopilot (id 1 is the driver's reading, record only)
         elif kind == "STATUSTEXT":
             texts.append(msg.text)
-    valid_above = above = 0
+    above, valid_above = 0, []
     for m in sent:
-        k = min(bisect.bisect_left(truth_ms, m.time_boot_ms), len(truth_ms) - 1)
-        if truth_h[k] * 100 >= m.max_distance:
+        h = float(np.interp(m.time_boot_ms, truth_ms, truth_h))   # truth is kept at 10 Hz: interpolate
+        if h * 100 >= m.max_distance:
             above += 1
-            valid_above += m.signal_quality != 1 and m.min_distance <= m.current_distance <= m.max_distance
+            if m.signal_quality != 1 and m.min_distance <= m.current_distance <= m.max_distance:
+                valid_above.append(f"{m.current_distance} cm at {h:.3f} m")
     return {"seed": seed, "down_rms": float(down.group(1)), "down_max": float(down.group(2)), "sent": len(sent),
-            "above": above, "valid_above": valid_above,
+            "above": above, "valid_above": len(valid_above), "which": "; ".join(valid_above) or "–",
             "resets": sum("height reset to sonar" in t for t in texts), "stuck": sum("stuck" in t for t in texts)}
 
 
@@ -69,10 +70,11 @@ def main() -> int:
               "allan-density, default config). Goal: down RMS ≤ 0.3 m and no DISTANCE_SENSOR marked valid at or",
               "above the sonar's range (7.65 m).", "",
               "| seed | down RMS m | down max m | DISTANCE_SENSOR sent | at/above range | valid at/above range "
-              "| height resets to sonar | stuck reports |", "|---|---|---|---|---|---|---|---|"]
+              "| which (reading at truth height) | height resets to sonar | stuck reports |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['seed']} | {r['down_rms']:.3f} | {r['down_max']:.3f} | {r['sent']} | {r['above']} | "
-                     f"{r['valid_above']} | {r['resets']} | {r['stuck']} |")
+                     f"{r['valid_above']} | {r['which']} | {r['resets']} | {r['stuck']} |")
     ok = all(r["down_rms"] <= GOAL_DOWN_RMS_M and r["valid_above"] == 0 for r in rows)
     lines += ["", f"Goal {'met' if ok else 'missed'} on every seed." if ok else "", ""]
     if not ok:
