@@ -23,5 +23,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    print(f"{args.log} → {args.output}: " + ", ".join(f"{n} {k}" for k, n in sorted(result.counts.items())))
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+    rate = f" (IMU {result.imu_rate_hz:.1f} Hz)" if result.imu_rate_hz else ""
+    print(f"{args.log} → {args.output}{rate}: " + ", ".join(f"{n} {k}" for k, n in sorted(result.counts.items())))
     return 0

@@ -1,12 +1,20 @@
-"""Import PX4 ULogs (pyulog) and ArduPilot DataFlash logs (pymavlink DFReader) into our .tlog.
+"""Import PX4 ULogs and ArduPilot DataFlash logs into our .tlog (dispatch and the common output).
 
 Sensors become HIGHRES_IMU (IMU at its rate, the last magnetometer and barometer values carried
-along, ``fields_updated`` marking which are fresh), GPS_RAW_INT and DISTANCE_SENSOR; the
-autopilot's own estimate becomes reference LOCAL_POSITION_NED and ATTITUDE_QUATERNION. All come
-from system 1, component 1 (the autopilot), so replay never snaps them to the ADIS16407's grid.
-A missing sensor is a warning, not an error. Field names that changed across versions are handled:
-ULog ``vehicle_gps_position``/``sensor_gps`` with ``lat`` (1e-7°) or ``latitude_deg``, ``alt`` (mm) or
-``altitude_msl_m``; DataFlash IMU/XKF1 (or NKF1/EKF1), instance 0 or core 0 only.
+along, ``fields_updated`` marking which are fresh), GPS_RAW_INT (with the receiver's reported
+accuracy in the MAVLink 2 extension fields ``h_acc``/``v_acc``/``vel_acc``) and DISTANCE_SENSOR;
+the autopilot's own estimate becomes reference LOCAL_POSITION_NED and ATTITUDE_QUATERNION. All
+come from system 1, component 1 (the autopilot), so replay never snaps them to the ADIS16407's
+grid. A missing sensor is a warning, not an error. The per-format readers are
+:mod:`mavnav.logs.ulog_import` (PX4 1.8 on) and :mod:`mavnav.logs.dataflash_import` (ArduCopter
+3.2 on).
+
+GPS timing: a fix's ``time_usec`` is its valid time, the log's stamp minus the autopilot's own
+GPS delay parameter (PX4 ``EKF2_GPS_DELAY``, ArduPilot ``GPS_DELAY_MS``, 0 meaning the driver's
+lag, taken as 120 ms for a u-blox); the tlog stamp is the arrival, as in a live record.
+
+Anything that is not a log, or a log cut so that its reader fails, is one :class:`ValueError`
+line naming the file, never a traceback.
 """
 
 from __future__ import annotations
@@ -18,19 +26,49 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
-from mavnav.estimator.quaternion import quat_from_euler
 from mavnav.logs.tlog import TlogWriter
 
 FRESH_IMU, FRESH_MAG, FRESH_BARO, FRESH_TEMP = 0x003F, 0x01C0, 0x0200, 0x1000
+UNKNOWN_U16 = 65535
 
 
 @dataclass
 class ImportResult:
+    """What was written (message counts) and what the user should know (warnings, notes)."""
+
     counts: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)       # e.g. the log's IMU orientation/offsets, reported
+    imu_rate_hz: float | None = None
 
 
-class _Out:
+@dataclass(frozen=True, slots=True)
+class GpsRow:
+    """One fix in SI units, as every log format is read into.
+
+    ``t_valid_us`` is the time the fix describes, ``t_rx_us`` the time the log stamped it.
+    Accuracies are 1-σ in m and m/s, ``None`` when the log does not give them.
+    """
+
+    t_valid_us: int
+    t_rx_us: int
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    alt_ellipsoid_m: float
+    hdop: float
+    speed_m_s: float | None
+    course_deg: float | None
+    fix_type: int
+    satellites: int
+    h_acc_m: float | None = None
+    v_acc_m: float | None = None
+    speed_acc_m_s: float | None = None
+
+
+class Output:
+    """Collects (stamp, frame) pairs from the autopilot's ids and writes them sorted by stamp."""
+
     def __init__(self) -> None:
         self.mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
         self.items: list[tuple[int, bytes]] = []
@@ -48,181 +86,86 @@ class _Out:
             w.write(t, frame)
         w.close()
 
+    def imu(self, t_imu, gyro, accel, t_mag, mag, t_baro, pressure_pa, temperature) -> None:
+        """HIGHRES_IMU per IMU sample, the newest mag/baro value carried along and marked when fresh."""
+        im = ib = -1
+        last_mag, last_p = (0.0, 0.0, 0.0), 0.0
+        for k, t in enumerate(t_imu):
+            flags = FRESH_IMU
+            while t_mag is not None and im + 1 < len(t_mag) and t_mag[im + 1] <= t:
+                im += 1
+                last_mag = tuple(float(v) for v in mag[im])
+                flags |= FRESH_MAG
+            while t_baro is not None and ib + 1 < len(t_baro) and t_baro[ib + 1] <= t:
+                ib += 1
+                last_p = float(pressure_pa[ib])
+                flags |= FRESH_BARO | FRESH_TEMP
+            temp = float(temperature[ib]) if temperature is not None and ib >= 0 else 25.0
+            self.add(t, mavlink2.MAVLink_highres_imu_message(int(t), *(float(v) for v in accel[k]),
+                                                             *(float(v) for v in gyro[k]), *last_mag, last_p / 100.0,
+                                                             0.0, 0.0, temp, flags, 0))
 
-def _imu_messages(out: _Out, t_imu, gyro, accel, t_mag, mag, t_baro, pressure_pa, temperature) -> None:
-    """HIGHRES_IMU per IMU sample, the newest mag/baro value carried along and marked when fresh."""
-    im = ib = -1
-    last_mag, last_p = (0.0, 0.0, 0.0), 0.0
-    for k, t in enumerate(t_imu):
-        flags = FRESH_IMU
-        while t_mag is not None and im + 1 < len(t_mag) and t_mag[im + 1] <= t:
-            im += 1
-            last_mag = tuple(float(v) for v in mag[im])
-            flags |= FRESH_MAG
-        while t_baro is not None and ib + 1 < len(t_baro) and t_baro[ib + 1] <= t:
-            ib += 1
-            last_p = float(pressure_pa[ib])
-            flags |= FRESH_BARO | FRESH_TEMP
-        temp = float(temperature[ib]) if temperature is not None and ib >= 0 else 25.0
-        out.add(t, mavlink2.MAVLink_highres_imu_message(int(t), *(float(v) for v in accel[k]),
-                                                        *(float(v) for v in gyro[k]), *last_mag, last_p / 100.0,
-                                                        0.0, 0.0, temp, flags, 0))
+    def gps(self, row: GpsRow) -> None:
+        """GPS_RAW_INT stamped at arrival, ``time_usec`` = valid time, accuracies in the extensions."""
+        speed, course = row.speed_m_s, row.course_deg
+        vel = UNKNOWN_U16 if speed is None or not math.isfinite(speed) else min(65534, round(speed * 100))
+        cog = UNKNOWN_U16 if course is None or not math.isfinite(course) else round(course * 100) % 36000
+        self.add(row.t_rx_us, mavlink2.MAVLink_gps_raw_int_message(
+            int(row.t_valid_us), int(row.fix_type), round(row.lat_deg * 1e7), round(row.lon_deg * 1e7),
+            round(row.alt_msl_m * 1000), _u16(row.hdop, 100), UNKNOWN_U16, vel, cog, int(row.satellites),
+            round(row.alt_ellipsoid_m * 1000), _u32_mm(row.h_acc_m), _u32_mm(row.v_acc_m),
+            _u32_mm(row.speed_acc_m_s), 0, 0))
 
+    def reference(self, t, pos, vel) -> None:
+        self.add(t, mavlink2.MAVLink_local_position_ned_message(int(t) // 1000, *(float(v) for v in pos),
+                                                                *(float(v) for v in vel)))
 
-def _gps_message(t, lat_deg, lon_deg, alt_msl_m, alt_ell_m, hdop, speed, course_deg, fix_type, sats):
-    vel = 65535 if speed is None or not math.isfinite(speed) else min(65534, round(speed * 100))
-    cog = 65535 if course_deg is None or not math.isfinite(course_deg) else round(course_deg * 100) % 36000
-    return mavlink2.MAVLink_gps_raw_int_message(int(t), int(fix_type), round(lat_deg * 1e7), round(lon_deg * 1e7),
-                                                round(alt_msl_m * 1000), min(65534, round(hdop * 100)), 65535, vel,
-                                                cog, int(sats), round(alt_ell_m * 1000))
+    def attitude(self, t, q, rates=(0.0, 0.0, 0.0)) -> None:
+        q = np.asarray(q, dtype=float)
+        q = q / np.linalg.norm(q)
+        self.add(t, mavlink2.MAVLink_attitude_quaternion_message(int(t) // 1000, *(float(v) for v in q),
+                                                                 *(float(r) for r in rates), [0.0, 0.0, 0.0, 0.0]))
 
-
-def _reference(out: _Out, t, pos, vel) -> None:
-    out.add(t, mavlink2.MAVLink_local_position_ned_message(int(t) // 1000, *(float(v) for v in pos),
-                                                           *(float(v) for v in vel)))
-
-
-def _attitude(out: _Out, t, q, rates=(0.0, 0.0, 0.0)) -> None:
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q)
-    out.add(t, mavlink2.MAVLink_attitude_quaternion_message(int(t) // 1000, *(float(v) for v in q),
-                                                            *(float(r) for r in rates), [0.0, 0.0, 0.0, 0.0]))
-
-
-# -- PX4 ULog ---------------------------------------------------------------------------------------
-def _topic(ulog, *names):
-    for name in names:
-        for d in ulog.data_list:
-            if d.name == name and d.multi_id == 0:
-                return d.data
-    return None
+    def range_down(self, t_us: int, range_m: float, min_m: float, max_m: float, sensor_type: int, orientation: int,
+                   quality: int) -> None:
+        self.add(t_us, mavlink2.MAVLink_distance_sensor_message(
+            int(t_us) // 1000, round(min_m * 100), round(max_m * 100), round(range_m * 100), sensor_type, 0,
+            orientation, 255, 0.0, 0.0, [0.0, 0.0, 0.0, 0.0], quality))
 
 
-def _cols(data, stem, n=3):
-    return np.column_stack([data[f"{stem}[{i}]"] for i in range(n)])
+def _u16(value: float, scale: float) -> int:
+    return UNKNOWN_U16 if value is None or not math.isfinite(value) else max(0, min(65534, round(value * scale)))
 
 
-def import_ulog(src: Path, dst: Path) -> ImportResult:
-    from pyulog import ULog
-
-    try:
-        ulog = ULog(str(src))
-    except Exception as exc:   # pyulog raises many kinds on a broken file
-        raise ValueError(f"{src}: not a readable ULog ({type(exc).__name__}: {exc})") from None
-    result, out = ImportResult(), _Out()
-    if getattr(ulog, "file_corruption", False):
-        result.warnings.append(f"{src}: pyulog reports file corruption; imported what it could read")
-    imu = _topic(ulog, "sensor_combined")
-    mag = _topic(ulog, "vehicle_magnetometer", "sensor_mag")
-    baro = _topic(ulog, "vehicle_air_data", "sensor_baro")
-    if imu is None:
-        result.warnings.append("no sensor_combined: no IMU")
-    else:
-        t_mag = mag["timestamp"] if mag is not None else None
-        mag_v = _cols(mag, "magnetometer_ga") if mag is not None and "magnetometer_ga[0]" in mag else (
-            np.column_stack([mag["x"], mag["y"], mag["z"]]) if mag is not None else None)
-        if mag is None:
-            result.warnings.append("no magnetometer")
-        if baro is None:
-            result.warnings.append("no barometer")
-        p = None if baro is None else baro.get("baro_pressure_pa", baro.get("pressure"))
-        temp = None if baro is None else baro.get("baro_temp_celcius", baro.get("temperature"))
-        _imu_messages(out, imu["timestamp"], _cols(imu, "gyro_rad"), _cols(imu, "accelerometer_m_s2"), t_mag, mag_v,
-                      None if baro is None else baro["timestamp"], p, temp)
-    gps = _topic(ulog, "vehicle_gps_position", "sensor_gps")
-    if gps is None:
-        result.warnings.append("no GPS")
-    else:
-        for k, t in enumerate(gps["timestamp"]):
-            lat = gps["latitude_deg"][k] if "latitude_deg" in gps else gps["lat"][k] / 1e7
-            lon = gps["longitude_deg"][k] if "longitude_deg" in gps else gps["lon"][k] / 1e7
-            alt = gps["altitude_msl_m"][k] if "altitude_msl_m" in gps else gps["alt"][k] / 1000
-            ell = gps["altitude_ellipsoid_m"][k] if "altitude_ellipsoid_m" in gps else gps["alt_ellipsoid"][k] / 1000
-            out.add(t, _gps_message(t, lat, lon, alt, ell, gps["hdop"][k], gps["vel_m_s"][k],
-                                    math.degrees(gps["cog_rad"][k]), gps["fix_type"][k], gps["satellites_used"][k]))
-    dist = _topic(ulog, "distance_sensor")
-    if dist is not None:
-        for k, t in enumerate(dist["timestamp"]):
-            cm = round(float(dist["current_distance"][k]) * 100)
-            lo, hi = round(float(dist["min_distance"][k]) * 100), round(float(dist["max_distance"][k]) * 100)
-            out.add(t, mavlink2.MAVLink_distance_sensor_message(
-                int(t) // 1000, lo, hi, cm, mavlink2.MAV_DISTANCE_SENSOR_LASER, 0, int(dist["orientation"][k]), 255,
-                0.0, 0.0, [0.0, 0.0, 0.0, 0.0], int(dist["signal_quality"][k]) if "signal_quality" in dist else 0))
-    lpos = _topic(ulog, "vehicle_local_position")
-    att = _topic(ulog, "vehicle_attitude")
-    if lpos is None or att is None:
-        result.warnings.append("no vehicle_local_position/vehicle_attitude: no reference")
-    else:
-        for k, t in enumerate(lpos["timestamp"]):
-            _reference(out, t, (lpos["x"][k], lpos["y"][k], lpos["z"][k]),
-                       (lpos["vx"][k], lpos["vy"][k], lpos["vz"][k]))
-        q = _cols(att, "q", 4)
-        for k, t in enumerate(att["timestamp"]):
-            rates = (att["rollspeed"][k], att["pitchspeed"][k], att["yawspeed"][k]) if "rollspeed" in att else (0, 0, 0)
-            _attitude(out, t, q[k], rates)
-    out.write(dst)
-    result.counts = out.counts
-    return result
+def _u32_mm(value_m: float | None) -> int:
+    """An accuracy in m (or m/s) as MAVLink's mm (mm/s); 0 means unknown there."""
+    if value_m is None or not math.isfinite(value_m) or value_m <= 0:
+        return 0
+    return min(2 ** 32 - 1, round(value_m * 1000))
 
 
-# -- ArduPilot DataFlash -----------------------------------------------------------------------------
-def import_dataflash(src: Path, dst: Path) -> ImportResult:
-    from pymavlink import DFReader
-
-    try:
-        log = DFReader.DFReader_binary(str(src))
-    except Exception as exc:
-        raise ValueError(f"{src}: not a readable DataFlash log ({type(exc).__name__}: {exc})") from None
-    result, out = ImportResult(), _Out()
-    rows: dict[str, list] = {k: [] for k in ("IMU", "MAG", "BARO", "GPS", "RFND", "XKF1", "NKF1", "EKF1", "ATT")}
-    while (m := log.recv_match(type=list(rows))) is not None:
-        d = m.to_dict()
-        if d.get("I", 0) != 0 or d.get("C", 0) != 0:
-            continue            # first instance / first EKF core only
-        rows[m.get_type()].append(d)
-    imu = rows["IMU"]
-    if not imu:
-        result.warnings.append("no IMU")
-    else:
-        mag, baro = rows["MAG"], rows["BARO"]
-        for name, r in (("magnetometer", mag), ("barometer", baro)):
-            if not r:
-                result.warnings.append(f"no {name}")
-        _imu_messages(out, [r["TimeUS"] for r in imu], [(r["GyrX"], r["GyrY"], r["GyrZ"]) for r in imu],
-                      [(r["AccX"], r["AccY"], r["AccZ"]) for r in imu],
-                      [r["TimeUS"] for r in mag] or None,
-                      [(r["MagX"] / 1000, r["MagY"] / 1000, r["MagZ"] / 1000) for r in mag],   # mGauss → gauss
-                      [r["TimeUS"] for r in baro] or None, [r["Press"] for r in baro], [r["Temp"] for r in baro])
-    if not rows["GPS"]:
-        result.warnings.append("no GPS")
-    for r in rows["GPS"]:
-        if r.get("Status", 0) >= 3:
-            out.add(r["TimeUS"], _gps_message(r["TimeUS"], r["Lat"], r["Lng"], r["Alt"], r["Alt"], r["HDop"],
-                                              r["Spd"], r["GCrs"], 3, r["NSats"]))
-    for r in rows["RFND"]:
-        cm = round(r["Dist"] * 100)
-        out.add(r["TimeUS"], mavlink2.MAVLink_distance_sensor_message(
-            r["TimeUS"] // 1000, 20, 765, cm, mavlink2.MAV_DISTANCE_SENSOR_ULTRASOUND, 0, 25, 255, 0.0, 0.0,
-            [0.0, 0.0, 0.0, 0.0], 100 if r.get("Stat", 4) == 4 else 1))
-    ekf = rows["XKF1"] or rows["NKF1"] or rows["EKF1"]
-    if not ekf:
-        result.warnings.append("no XKF1/NKF1/EKF1: no reference")
-    for r in ekf:
-        _reference(out, r["TimeUS"], (r["PN"], r["PE"], r["PD"]), (r["VN"], r["VE"], r["VD"]))
-        _attitude(out, r["TimeUS"], quat_from_euler(*(math.radians(r[k]) for k in ("Roll", "Pitch", "Yaw"))))
-    out.write(dst)
-    result.counts = out.counts
-    return result
+def median_rate_hz(t_us) -> float | None:
+    """A sample rate from the median interval of µs stamps; None below 10 samples."""
+    t = np.asarray(t_us, dtype=float)
+    if len(t) < 10:
+        return None
+    dt = float(np.median(np.diff(t)))
+    return 1e6 / dt if dt > 0 else None
 
 
 def import_log(src: Path, dst: Path) -> ImportResult:
+    """Import ``src`` (ULog, DataFlash .bin or NMEA capture) into the tlog ``dst``; ValueError on a bad file."""
+    from mavnav.logs.dataflash_import import import_dataflash
     from mavnav.logs.nmea_import import import_nmea, looks_like_nmea  # it imports ImportResult from here
+    from mavnav.logs.ulog_import import import_ulog
 
     if looks_like_nmea(src):
         return import_nmea(src, dst)
-    head = src.read_bytes()[:16]
+    with open(src, "rb") as f:
+        head = f.read(16)
     if head.startswith(b"ULog"):
         return import_ulog(src, dst)
-    if src.suffix.lower() in (".bin", ".log") or head[:2] == b"\xa3\x95":
+    if head[:2] == b"\xa3\x95":
         return import_dataflash(src, dst)
-    raise ValueError(f"{src}: neither a PX4 ULog nor an ArduPilot DataFlash .bin nor an NMEA capture")
+    raise ValueError(f"{src}: neither a PX4 ULog nor an ArduPilot DataFlash .bin nor an NMEA capture "
+                     f"(first bytes {head[:4]!r})")

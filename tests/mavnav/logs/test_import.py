@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mavnav.config import load_config
+from mavnav.estimator.quaternion import euler_from_quat
 from mavnav.logs.compare import differences, estimate_track, reference_track
 from mavnav.logs.importers import import_log
 from mavnav.logs.replay import replay
@@ -69,3 +70,65 @@ def test_not_a_log_is_a_clear_error(tmp_path):
     path.write_text("hello")
     with pytest.raises(ValueError, match="neither a PX4 ULog nor"):
         import_log(path, tmp_path / "x.tlog")
+
+
+def test_arducopter_33_log_with_timems_imu2_and_ekf1(tmp_path):
+    from tests.mavnav.logs.dataflash_synth import copter33_log
+
+    src, out = tmp_path / "copter33.bin", tmp_path / "copter33.tlog"
+    src.write_bytes(copter33_log(seconds=6.0, imu_hz=50))
+    result = import_log(src, out)
+    assert result.counts["HIGHRES_IMU"] == 300 and result.imu_rate_hz == pytest.approx(50.0)
+    imu = messages(out, "HIGHRES_IMU")
+    assert imu[0].time_usec == 1_000_000 and imu[1].time_usec == 1_020_000          # TimeMS → µs
+    assert imu[0].zacc == pytest.approx(-9.80) and imu[0].xgyro == pytest.approx(0.001)   # IMU, not IMU2
+    assert imu[0].xmag == pytest.approx(0.18) and imu[0].abs_pressure == pytest.approx(1012.0)
+    gps = messages(out, "GPS_RAW_INT")
+    assert len(gps) == 30 and gps[0].lat == 528069414 and gps[0].vel == 2 and gps[0].cog == 1120
+    assert gps[0].time_usec == 1_000_000 - 120_000       # boot ms from T (not GPS week ms), less the u-blox lag
+    ref = messages(out, "LOCAL_POSITION_NED")
+    assert len(ref) == 60 and (ref[0].x, ref[0].y, ref[0].z) == pytest.approx((0.1, 0.2, -0.3))
+    att = messages(out, "ATTITUDE_QUATERNION")[0]
+    roll, pitch, yaw = euler_from_quat(np.array([att.q1, att.q2, att.q3, att.q4]))
+    # EKF1's Euler angles have AHRS_TRIM subtracted: the reference is put back in the IMU frame
+    assert math.degrees(pitch) == pytest.approx(1.0, abs=1e-3) and math.degrees(yaw) == pytest.approx(-10.0, abs=1e-3)
+    assert [d.current_distance for d in messages(out, "DISTANCE_SENSOR")[:2]] == [35, 35]    # cm (IHH Dist1)
+    assert any("AHRS_TRIM_Y=0.0174533" in n for n in result.notes)
+
+
+def test_cut_and_foreign_dataflash_files(tmp_path):
+    from tests.mavnav.logs.dataflash_synth import copter33_log
+
+    data = copter33_log(seconds=2.0)
+    cut = tmp_path / "cut.bin"
+    cut.write_bytes(data[: len(data) // 2 + 3])
+    result = import_log(cut, tmp_path / "cut.tlog")
+    assert result.counts["HIGHRES_IMU"] > 10 and any("mid-message" in w for w in result.warnings)
+    for name, payload in (("short.bin", data[:5]), ("junk.bin", b"\xa3\x95" + bytes(range(256)) * 10)):
+        (tmp_path / name).write_bytes(payload)
+        with pytest.raises(ValueError, match="not a readable DataFlash log") as err:
+            import_log(tmp_path / name, tmp_path / "x.tlog")
+        assert "\n" not in str(err.value)
+
+
+def test_ardupilot_reference_is_in_the_imu_frame(shared_data, tmp_path):
+    from mavnav.logs.dataflash_import import ekf_euler
+
+    src = shared_data / "ardupilot" / "uob-2023-07-06_10-12-18.bin"
+    out = tmp_path / "ap.tlog"
+    result = import_log(src, out)
+    assert any("AHRS_ORIENTATION=2" in n for n in result.notes)
+    t, rpy = ekf_euler(src)
+    att = messages(out, "ATTITUDE_QUATERNION")[0]
+    pitch = euler_from_quat(np.array([att.q1, att.q2, att.q3, att.q4]))[1]
+    # XKQ (IMU frame) = XKF1 pitch + AHRS_TRIM_Y (0.0309 rad) within the logs' rounding
+    assert pitch == pytest.approx(rpy[0][1] + 0.0308685, abs=2e-4)
+
+
+def test_low_rate_imu_is_warned_about(shared_data, tmp_path):
+    result = import_log(shared_data / "px4" / "esc_status_log.ulg", tmp_path / "esc.tlog")
+    assert any("too slow for the motion" in w and "9.6 Hz" in w for w in result.warnings)
+    result = import_log(shared_data / "px4" / "sample_log_small.ulg", tmp_path / "px4.tlog")
+    assert not any("too slow" in w for w in result.warnings)
+    gps = messages(tmp_path / "px4.tlog", "GPS_RAW_INT")[0]
+    assert 0 < gps.h_acc < 5000 and gps.vel_acc > 0      # eph, s_variance_m_s carried (mm, mm/s)

@@ -1,0 +1,208 @@
+"""ArduPilot DataFlash (.bin) → our .tlog, every generation since ArduCopter 3.2.
+
+Read with pymavlink's DFReader, which applies the FMT scale characters (``c``/``C`` ×0.01,
+``L`` 1e-7°), so values arrive in the units of the field. The generations differ in:
+
+- time: ``TimeMS`` (ms since boot, up to 3.3) or ``TimeUS`` (µs, 3.4 on). In the ``TimeMS``
+  era the GPS message's ``TimeMS`` is the GPS time of week and its ``T`` the boot time (ms).
+- instances: separate types (IMU/IMU2/IMU3, GPS/GPS2, MAG/MAG2/MAG3) or one type with an ``I``
+  field; EKF cores in ``C``. The first instance and core 0 are imported.
+- the reference: EKF1 (3.2–3.6, EKF1), NKF1+NKQ (EKF2), XKF1+XKQ (EKF3). The quaternion
+  (NKQ/XKQ) is in the IMU frame; the Euler angles of EKF1/NKF1/XKF1 have AHRS_TRIM subtracted
+  (ArduPilot's ``getEulerAngles``), so without a quaternion the trim is added back: the
+  reference is always compared in the IMU frame, like our filter's estimate.
+- the rangefinder: ``Dist`` (m, 4.x) or ``Dist1`` (cm when logged as an integer, m when the
+  format scales it).
+
+ArduPilot logs IMU and MAG already rotated by AHRS_ORIENTATION and corrected by the INS and
+compass calibration offsets, so those are reported (``ImportResult.notes``), not applied again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+from pathlib import Path
+
+from mavnav.estimator.imu_rate import rate_warning
+from mavnav.estimator.quaternion import quat_from_euler
+from mavnav.logs.importers import GpsRow, ImportResult, Output, median_rate_hz
+
+TYPES = ("IMU", "IMU2", "IMU3", "GPS", "GPS2", "GPA", "MAG", "MAG2", "MAG3", "BARO", "RFND",
+         "XKF1", "XKQ", "NKF1", "NKQ", "EKF1", "AHR2", "PARM")
+UBLOX_LAG_S = 0.12          # ArduPilot's u-blox lag when GPS_DELAY_MS = 0
+REPORTED = ("AHRS_ORIENTATION", "AHRS_TRIM_X", "AHRS_TRIM_Y", "AHRS_TRIM_Z", "INS_ACCOFFS_X", "INS_ACCOFFS_Y",
+            "INS_ACCOFFS_Z", "INS_GYROFFS_X", "INS_GYROFFS_Y", "INS_GYROFFS_Z", "GPS_DELAY_MS")
+
+
+def time_us(row: dict) -> int:
+    """A row's boot time in µs, from ``TimeUS`` or (3.3 and older) ``TimeMS``."""
+    if "TimeUS" in row:
+        return int(row["TimeUS"])
+    return int(row["TimeMS"]) * 1000
+
+
+def gps_time_us(row: dict) -> int:
+    """A GPS row's boot time: in the TimeMS era TimeMS is the GPS week time and T the boot ms."""
+    if "TimeUS" not in row and "T" in row:
+        return int(row["T"]) * 1000
+    return time_us(row)
+
+
+def instance(kind: str, row: dict) -> int:
+    """0 for the first sensor/core: the ``I``/``C`` field, or the digit of IMU2, GPS2, MAG3…"""
+    if kind[-1].isdigit() and kind not in ("XKF1", "NKF1", "EKF1"):
+        return int(kind[-1]) - 1
+    return int(row.get("I", row.get("C", 0)) or 0)
+
+
+def read_rows(src: Path) -> dict[str, list[dict]]:
+    """``{type: [row dict]}`` of the types used here, first instance only; ValueError if unreadable."""
+    from pymavlink import DFReader
+
+    rows: dict[str, list[dict]] = {k: [] for k in ("IMU", "GPS", "GPA", "MAG", "BARO", "RFND", "EKF", "Q", "AHR2")}
+    params: dict[str, float] = {}
+    ekf_kind = None
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):    # DFReader prints about unknown bytes
+            log = DFReader.DFReader_binary(str(src))
+            messages = list(_messages(log))
+        for m in messages:
+            kind = m.get_type()
+            d = m.to_dict()
+            if kind == "PARM":
+                params[d["Name"]] = float(d["Value"])
+                continue
+            if instance(kind, d) != 0:
+                continue
+            base = kind.rstrip("23") if kind.startswith(("IMU", "GPS", "MAG")) else kind
+            if kind in ("XKF1", "NKF1", "EKF1"):
+                # one EKF generation: the newest present (a 3.4–4.0 log may carry EKF2 and EKF3)
+                if ekf_kind is None or TYPES.index(kind) < TYPES.index(ekf_kind):
+                    if ekf_kind is not None:
+                        rows["EKF"].clear()
+                    ekf_kind = kind
+                if kind != ekf_kind:
+                    continue
+                base = "EKF"
+            elif kind in ("XKQ", "NKQ"):
+                base = "Q"
+                d["_kind"] = kind
+            elif kind == "RFND":
+                d["_dist_m"] = _rangefinder_m(m, d)
+            rows[base].append(d)
+    except Exception as exc:     # DFReader raises many kinds on a cut or foreign file
+        raise ValueError(f"{src}: not a readable DataFlash log ({type(exc).__name__}: {exc})") from None
+    if not messages and not params:
+        raise ValueError(f"{src}: not a readable DataFlash log (no messages of {', '.join(TYPES)})")
+    rows["cut"] = [{"offset": log.offset, "size": log.data_len}] if log.offset < log.data_len else []
+    rows["Q"] = [r for r in rows["Q"] if ekf_kind and r["_kind"][0] == ekf_kind[0]]
+    rows["PARM"] = [params]
+    return rows
+
+
+def _messages(log):
+    while (m := log.recv_match(type=list(TYPES))) is not None:
+        yield m
+
+
+def _rangefinder_m(m, d: dict) -> float:
+    if "Dist" in d:
+        return float(d["Dist"])
+    value = float(d.get("Dist1", math.nan))
+    fmt = m.fmt.format[m.fmt.columns.index("Dist1")] if "Dist1" in m.fmt.columns else "C"
+    return value / 100.0 if fmt in "hHiI" else value
+
+
+def import_dataflash(src: Path, dst: Path) -> ImportResult:
+    rows = read_rows(src)
+    params = rows["PARM"][0]
+    result, out = ImportResult(), Output()
+    for cut in rows["cut"]:
+        result.warnings.append(f"{src}: ends mid-message at byte {cut['offset']} of {cut['size']} (a cut log?): "
+                               "imported what was complete")
+    reported = {k: params[k] for k in REPORTED if k in params}
+    if reported:
+        result.notes.append("ArduPilot applied these before logging IMU/MAG (not applied again): "
+                            + ", ".join(f"{k}={v:g}" for k, v in reported.items()))
+    imu = rows["IMU"]
+    if not imu:
+        result.warnings.append("no IMU")
+    else:
+        mag, baro = rows["MAG"], rows["BARO"]
+        for name, r in (("magnetometer", mag), ("barometer", baro)):
+            if not r:
+                result.warnings.append(f"no {name}")
+        t_imu = [time_us(r) for r in imu]
+        result.imu_rate_hz = median_rate_hz(t_imu)
+        gyro = [(r["GyrX"], r["GyrY"], r["GyrZ"]) for r in imu]
+        if (warning := rate_warning(t_imu, gyro)):
+            result.warnings.append(warning)
+        out.imu(t_imu, gyro,
+                [(r["AccX"], r["AccY"], r["AccZ"]) for r in imu],
+                [time_us(r) for r in mag] or None,
+                [(r["MagX"] / 1000, r["MagY"] / 1000, r["MagZ"] / 1000) for r in mag],   # mGauss → gauss
+                [time_us(r) for r in baro] or None, [r["Press"] for r in baro], [r.get("Temp", 25.0) for r in baro])
+    _gps(out, rows, params, result)
+    for r in rows["RFND"]:
+        if math.isfinite(r["_dist_m"]):
+            ok = r.get("Stat", 4) == 4
+            out.range_down(time_us(r), r["_dist_m"], 0.2, 7.65, 1, 25, 100 if ok else 1)   # ULTRASOUND, down
+    _reference(out, rows, params, result)
+    out.write(dst)
+    result.counts = out.counts
+    return result
+
+
+def _gps(out: Output, rows: dict, params: dict, result: ImportResult) -> None:
+    if not rows["GPS"]:
+        result.warnings.append("no GPS")
+        return
+    delay_ms = params.get("GPS_DELAY_MS", 0.0)
+    lag_us = round(delay_ms * 1000) if delay_ms > 0 else round(UBLOX_LAG_S * 1e6)
+    accuracy = {time_us(r): r for r in rows["GPA"]}
+    for r in rows["GPS"]:
+        if r.get("Status", 0) < 3:
+            continue
+        t = gps_time_us(r)
+        a = accuracy.get(t, {})
+        out.gps(GpsRow(t - lag_us, t, r["Lat"], r["Lng"], r["Alt"], r["Alt"], r["HDop"], r.get("Spd"), r.get("GCrs"),
+                       3, int(r.get("NSats", 0)), _positive(a.get("HAcc")), _positive(a.get("VAcc")),
+                       _positive(a.get("SAcc"))))
+
+
+def _positive(v):
+    return float(v) if v is not None and v > 0 else None
+
+
+def _reference(out: Output, rows: dict, params: dict, result: ImportResult) -> None:
+    ekf = rows["EKF"]
+    if not ekf:
+        result.warnings.append("no XKF1/NKF1/EKF1: no reference")
+        return
+    quats = {time_us(r): (r["Q1"], r["Q2"], r["Q3"], r["Q4"]) for r in rows["Q"]}
+    trim_roll, trim_pitch = params.get("AHRS_TRIM_X", 0.0), params.get("AHRS_TRIM_Y", 0.0)
+    for r in ekf:
+        t = time_us(r)
+        out.reference(t, (r["PN"], r["PE"], r["PD"]), (r["VN"], r["VE"], r["VD"]))
+        q = quats.get(t)
+        if q is None:      # Euler with the trim subtracted: back to the IMU frame
+            q = quat_from_euler(math.radians(r["Roll"]) + trim_roll, math.radians(r["Pitch"]) + trim_pitch,
+                                math.radians(r["Yaw"]))
+        out.attitude(t, q)
+
+
+def second_estimate(src: Path) -> tuple[list[float], list[tuple[float, float, float]]]:
+    """ArduPilot's DCM (AHR2) attitude, boot s and (roll, pitch, yaw) rad, in the trimmed body
+    frame like XKF1's Euler angles: the autopilot's own yardstick for its EKF."""
+    rows = read_rows(src)
+    t = [time_us(r) / 1e6 for r in rows["AHR2"]]
+    return t, [tuple(math.radians(r[k]) for k in ("Roll", "Pitch", "Yaw")) for r in rows["AHR2"]]
+
+
+def ekf_euler(src: Path) -> tuple[list[float], list[tuple[float, float, float]]]:
+    """The EKF's logged Euler angles (trimmed body frame), boot s and rad."""
+    rows = read_rows(src)
+    t = [time_us(r) / 1e6 for r in rows["EKF"]]
+    return t, [tuple(math.radians(r[k]) for k in ("Roll", "Pitch", "Yaw")) for r in rows["EKF"]]

@@ -1,0 +1,149 @@
+"""PX4 ULog → our .tlog (pyulog), PX4 1.8 on.
+
+Topics and the field names of each generation:
+
+- IMU: ``sensor_combined`` ``gyro_rad``/``accelerometer_m_s2``, each the mean over its
+  ``*_integral_dt`` (µs): the integrated IMU of PX4, replayed as samples at the log's own rate.
+- magnetometer: ``vehicle_magnetometer.magnetometer_ga`` (1.9 on), ``sensor_mag`` x/y/z, or
+  ``sensor_combined.magnetometer_ga`` (1.8).
+- barometer: ``vehicle_air_data.baro_pressure_pa`` (1.9 on), ``sensor_baro.pressure`` (Pa, or
+  mbar in old logs), or ``sensor_combined.baro_alt_meter`` (1.8, turned into pressure through
+  the ISA standard atmosphere).
+- GPS: ``vehicle_gps_position``/``sensor_gps`` with ``lat``/``lon`` (1e-7°) and ``alt`` (mm) or
+  ``latitude_deg``/``altitude_msl_m``; ``eph``/``epv``/``s_variance_m_s`` as the accuracies.
+- reference: ``vehicle_local_position`` + ``vehicle_attitude`` (EKF2's output).
+
+The board rotation (SENS_BOARD_ROT) and accelerometer calibration are applied by PX4 before
+``sensor_combined``; they are reported in ``ImportResult.notes``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mavnav.estimator.imu_rate import rate_warning
+from mavnav.logs.importers import GpsRow, ImportResult, Output, median_rate_hz
+
+REPORTED = ("SENS_BOARD_ROT", "SENS_BOARD_X_OFF", "SENS_BOARD_Y_OFF", "SENS_BOARD_Z_OFF", "CAL_ACC0_XOFF",
+            "CAL_ACC0_YOFF", "CAL_ACC0_ZOFF", "EKF2_GPS_DELAY")
+ISA_T0_K, ISA_L_K_M, ISA_EXP, ISA_P0_PA = 288.15, 0.0065, 5.25588, 101325.0
+
+
+def pressure_from_isa_altitude(alt_m):
+    """ISA pressure (Pa) at a standard-atmosphere altitude (m): the inverse of (2.9)/(2.10)."""
+    return ISA_P0_PA * (1.0 - ISA_L_K_M * np.asarray(alt_m, dtype=float) / ISA_T0_K) ** ISA_EXP
+
+
+def _topic(ulog, *names):
+    for name in names:
+        for d in ulog.data_list:
+            if d.name == name and d.multi_id == 0:
+                return d.data
+    return None
+
+
+def _cols(data, stem, n=3):
+    return np.column_stack([data[f"{stem}[{i}]"] for i in range(n)])
+
+
+def _field(data, *names):
+    for name in names:
+        if data is not None and name in data:
+            return data[name]
+    return None
+
+
+def import_ulog(src: Path, dst: Path) -> ImportResult:
+    from pyulog import ULog
+
+    try:
+        ulog = ULog(str(src))
+    except Exception as exc:   # pyulog raises many kinds on a broken file
+        raise ValueError(f"{src}: not a readable ULog ({type(exc).__name__}: {exc})") from None
+    result, out = ImportResult(), Output()
+    params = ulog.initial_parameters
+    if getattr(ulog, "file_corruption", False):
+        result.warnings.append(f"{src}: pyulog reports file corruption; imported what it could read")
+    reported = {k: params[k] for k in REPORTED if k in params}
+    if reported:
+        result.notes.append("PX4 applied these before sensor_combined (not applied again): "
+                            + ", ".join(f"{k}={v:g}" for k, v in reported.items()))
+    _imu(out, ulog, result)
+    _gps(out, ulog, params, result)
+    dist = _topic(ulog, "distance_sensor")
+    if dist is not None:
+        quality = _field(dist, "signal_quality")
+        for k, t in enumerate(dist["timestamp"]):
+            out.range_down(t, float(dist["current_distance"][k]), float(dist["min_distance"][k]),
+                           float(dist["max_distance"][k]), 0, int(dist["orientation"][k]),
+                           int(quality[k]) if quality is not None else 0)
+    lpos = _topic(ulog, "vehicle_local_position")
+    att = _topic(ulog, "vehicle_attitude")
+    if lpos is None or att is None:
+        result.warnings.append("no vehicle_local_position/vehicle_attitude: no reference")
+    else:
+        for k, t in enumerate(lpos["timestamp"]):
+            out.reference(t, (lpos["x"][k], lpos["y"][k], lpos["z"][k]), (lpos["vx"][k], lpos["vy"][k], lpos["vz"][k]))
+        q = _cols(att, "q", 4)
+        for k, t in enumerate(att["timestamp"]):
+            rates = (att["rollspeed"][k], att["pitchspeed"][k], att["yawspeed"][k]) if "rollspeed" in att else (0, 0, 0)
+            out.attitude(t, q[k], rates)
+    out.write(dst)
+    result.counts = out.counts
+    return result
+
+
+def _imu(out: Output, ulog, result: ImportResult) -> None:
+    imu = _topic(ulog, "sensor_combined")
+    if imu is None:
+        result.warnings.append("no sensor_combined: no IMU")
+        return
+    mag = _topic(ulog, "vehicle_magnetometer", "sensor_mag")
+    t_mag = mag_v = None
+    if mag is not None:
+        t_mag = mag["timestamp"]
+        mag_v = _cols(mag, "magnetometer_ga") if "magnetometer_ga[0]" in mag else np.column_stack(
+            [mag["x"], mag["y"], mag["z"]])
+    elif "magnetometer_ga[0]" in imu:                       # PX4 1.8: inside sensor_combined
+        t_mag, mag_v = imu["timestamp"], _cols(imu, "magnetometer_ga")
+    else:
+        result.warnings.append("no magnetometer")
+    baro = _topic(ulog, "vehicle_air_data", "sensor_baro")
+    t_baro = p = temp = None
+    if baro is not None:
+        t_baro = baro["timestamp"]
+        p = np.asarray(_field(baro, "baro_pressure_pa", "pressure"), dtype=float)
+        if p.size and np.nanmedian(p) < 2000:               # old sensor_baro: mbar
+            p = p * 100.0
+        temp = _field(baro, "baro_temp_celcius", "temperature")
+    elif "baro_alt_meter" in imu:                           # PX4 1.8: ISA altitude in sensor_combined
+        t_baro, p, temp = imu["timestamp"], pressure_from_isa_altitude(imu["baro_alt_meter"]), _field(
+            imu, "baro_temp_celcius")
+    else:
+        result.warnings.append("no barometer")
+    result.imu_rate_hz = median_rate_hz(imu["timestamp"])
+    if (warning := rate_warning(imu["timestamp"], _cols(imu, "gyro_rad"), _field(imu, "gyro_integral_dt"))):
+        result.warnings.append(warning)
+    out.imu(imu["timestamp"], _cols(imu, "gyro_rad"), _cols(imu, "accelerometer_m_s2"), t_mag, mag_v, t_baro, p, temp)
+
+
+def _gps(out: Output, ulog, params: dict, result: ImportResult) -> None:
+    gps = _topic(ulog, "vehicle_gps_position", "sensor_gps")
+    if gps is None:
+        result.warnings.append("no GPS")
+        return
+    delay_us = round(float(params.get("EKF2_GPS_DELAY", 0.0)) * 1000)
+    lat = gps["latitude_deg"] if "latitude_deg" in gps else gps["lat"] / 1e7
+    lon = gps["longitude_deg"] if "longitude_deg" in gps else gps["lon"] / 1e7
+    alt = gps["altitude_msl_m"] if "altitude_msl_m" in gps else gps["alt"] / 1000
+    ell = gps["altitude_ellipsoid_m"] if "altitude_ellipsoid_m" in gps else gps["alt_ellipsoid"] / 1000
+    eph, epv, sacc = (_field(gps, name) for name in ("eph", "epv", "s_variance_m_s"))
+    for k, t in enumerate(gps["timestamp"]):
+        t = int(t)
+        out.gps(GpsRow(t - delay_us, t, float(lat[k]), float(lon[k]), float(alt[k]), float(ell[k]),
+                       float(gps["hdop"][k]), float(gps["vel_m_s"][k]), math.degrees(gps["cog_rad"][k]),
+                       int(gps["fix_type"][k]), int(gps["satellites_used"][k]),
+                       *(float(a[k]) if a is not None and a[k] > 0 else None for a in (eph, epv, sacc))))
