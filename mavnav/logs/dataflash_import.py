@@ -52,7 +52,7 @@ def gps_time_us(row: dict) -> int:
 
 def instance(kind: str, row: dict) -> int:
     """0 for the first sensor/core: the ``I``/``C`` field, or the digit of IMU2, GPS2, MAG3…"""
-    if kind[-1].isdigit() and kind not in ("XKF1", "NKF1", "EKF1"):
+    if kind[-1] in "23" and kind.startswith(("IMU", "GPS", "MAG")):
         return int(kind[-1]) - 1
     return int(row.get("I", row.get("C", 0)) or 0)
 
