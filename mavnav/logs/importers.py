@@ -89,7 +89,10 @@ class Output:
     def imu(self, t_imu, gyro, accel, t_mag, mag, t_baro, pressure_pa, temperature) -> None:
         """HIGHRES_IMU per IMU sample, the newest mag/baro value carried along and marked when fresh."""
         im = ib = -1
-        last_mag, last_p = (0.0, 0.0, 0.0), 0.0
+        # before the first magnetometer/barometer sample, carry the first one back (unmarked): a
+        # zero there would enter the alignment's averages as a real field and pressure
+        last_mag = tuple(float(v) for v in mag[0]) if t_mag is not None and len(t_mag) else (0.0, 0.0, 0.0)
+        last_p = float(pressure_pa[0]) if t_baro is not None and len(t_baro) else 0.0
         for k, t in enumerate(t_imu):
             flags = FRESH_IMU
             while t_mag is not None and im + 1 < len(t_mag) and t_mag[im + 1] <= t:

@@ -30,6 +30,9 @@ def test_px4_ulog_sample(shared_data, tmp_path):
     gps = messages(out, "GPS_RAW_INT")[-1]
     assert abs(gps.lat / 1e7) < 90 and gps.satellites_visible > 5 and gps.fix_type >= 3
     assert all(m.get_srcComponent() == 1 for m in imu[:10])
+    # before the first barometer/magnetometer sample their first value is carried back, unmarked:
+    # a zero would enter the alignment's mean pressure (the baro then sat 40 m off and was gated)
+    assert imu[0].abs_pressure > 900 and imu[0].xmag != 0 and not imu[0].fields_updated & 0x0200
 
 
 def test_px4_ulog_with_distance_sensor_and_replay_compare(shared_data, tmp_path):
