@@ -107,7 +107,7 @@ def score(config, src: Path, work: Path) -> dict:
     for model in MODELS:
         cfg = replace(config, estimator=replace(config.estimator, model=model))
         out = work / f"{src.stem}-{model}.tlog"
-        replay(cfg, imported, out)
+        warnings = replay(cfg, imported, out).warnings
         try:
             table, _ = differences(estimate_track(out), reference_track(imported), "start")
         except ValueError:
@@ -116,7 +116,7 @@ def score(config, src: Path, work: Path) -> dict:
             continue
         counter, texts = resets(out)
         row["models"][model] = {**{k: table[k][0] for k in QUANTITIES}, "max horizontal": table[QUANTITIES[0]][1],
-                                "resets": counter, "reset texts": texts}
+                                "resets": counter, "reset texts": texts, "warnings": warnings}
     row["yardstick"] = yardstick(src)
     return row
 
@@ -156,6 +156,8 @@ def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
                          f"{y['yaw deg']:.2f} | | yardstick |")
         for w in row.get("warnings", []):
             notes.append(f"- {row['log']}: warning from the importer: {w}")
+        for model, v in row["models"].items():
+            notes += [f"- {row['log']}, {model}: warning from the replay: {w}" for w in v.get("warnings", [])]
     lines += ["", *notes] if notes else []
     return [*lines, "", *BEFORE]
 

@@ -88,6 +88,7 @@ class Ekf:
         self._gps_rejecting_since_us: int | None = None
         self._propagator = Propagator(self.layout)
         self._q_dt = math.nan
+        self._q_samples = 1
         self._steps = 0
         self._updates = 0
         self._plans: dict[str, FusionPlan] = {}
@@ -136,8 +137,15 @@ class Ekf:
         return self.params
 
     # -- predict -------------------------------------------------------------------------------
-    def predict(self, gyro_rad_s, accel_m_s2, dt_s: float, t_us: int = 0) -> PredictStatus:
-        """Propagate with one IMU sample (body rate rad/s, specific force m/s², FRD)."""
+    def predict(self, gyro_rad_s, accel_m_s2, dt_s: float, t_us: int = 0, samples: int = 1,
+                extra_gyro_var=None, extra_accel_var=None) -> PredictStatus:
+        """Propagate with one IMU input (body rate rad/s, specific force m/s², FRD) over ``dt_s``.
+
+        ``samples`` > 1: the input is the mean of that many sensor samples (the front end's delta
+        angle / velocity over dt), so the per-sample input variance divides by it. ``extra_*_var``:
+        per-axis variance to add for this step, (rad/s)² and (m/s²)² (the front end's
+        discretisation error of a low-rate stream).
+        """
         gyro = [float(v) for v in gyro_rad_s]
         accel = [float(v) for v in accel_m_s2]
         gx, gy, gz = gyro
@@ -154,9 +162,15 @@ class Ekf:
         if reason:
             self.rejected["imu"] += self.initialized
             return PredictStatus(t_us, dt_s, False, reason)
-        if not abs(dt_s - self._q_dt) <= 0.01 * dt_s:   # integer-µs stamps jitter by 1 µs: keep Q
-            self._propagator.set_noise(self._process_noise(dt_s))
-            self._q_dt = dt_s
+        if extra_gyro_var is not None or extra_accel_var is not None:
+            q = self._process_noise(dt_s, samples)
+            q[0:3] += extra_accel_var if extra_accel_var is not None else 0.0
+            q[3:6] += extra_gyro_var if extra_gyro_var is not None else 0.0
+            self._propagator.set_noise(q)
+            self._q_dt = math.nan
+        elif not abs(dt_s - self._q_dt) <= 0.01 * dt_s or samples != self._q_samples:   # µs jitter: keep Q
+            self._propagator.set_noise(self._process_noise(dt_s, samples))
+            self._q_dt, self._q_samples = dt_s, samples
         xs, P = self._propagator.step(self.x, self.P, gyro, accel, dt_s)
         w, qx, qy, qz = xs[6:10]
         norm2 = w * w + qx * qx + qy * qy + qz * qz
@@ -173,10 +187,13 @@ class Ekf:
         self._gyro = gyro
         return PredictStatus(t_us, dt_s, True)
 
-    def _process_noise(self, dt_s: float) -> np.ndarray:
+    def _process_noise(self, dt_s: float, samples: int = 1) -> np.ndarray:
         p = self.params
-        return process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt_s,
-                                  self.layout)
+        q = process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt_s,
+                               self.layout)
+        if samples != 1:
+            q[0:6] /= samples      # the mean of n samples: per-sample variance / n
+        return q
 
     # -- fusions -------------------------------------------------------------------------------
     def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int) -> FusionStatus:

@@ -86,6 +86,9 @@ class EstimatorConfig:
     baro_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
     gps_delay_compensation: bool = setting(True, doc="model bias: fuse each fix against the state at its valid "
                                                      "time (gps.latency_ms before arrival); thesis: always off")
+    filter_rate_hz: float = setting(204.8, min=10.0, max=819.2, unit="Hz",
+                                    doc="model bias: EKF predict rate; the IMU front end accumulates delta angle and "
+                                        "velocity (coning, sculling) between predicts")
     origin: OriginConfig | None = None
 
 

@@ -8,7 +8,10 @@ Policy (the thesis's, extended for model ``bias``):
   the sonar range when the sonar is valid, so that the start sits at ``p_d = −range`` (the
   thesis's rest test: 0.70 m above the floor is ``p_d = −0.70``). The barometer's reference
   pressure is the mean pressure during alignment.
-- Each IMU sample predicts; then whatever arrived since the last sample is fused in the
+- Each IMU sample predicts (model ``thesis``), or goes through the IMU front end
+  (estimator/imu_frontend.py: delta angle/velocity with coning and sculling, one predict per
+  ``filter_rate_hz`` interval, low-rate logs one per sample; model ``bias``); after each predict
+  whatever arrived since the last one is fused in the
   thesis's priority order: GPS (position, then RMC velocity for model ``bias``), sonar, then
   magnetometer (at ``mag_rate_hz``), then barometer (model ``bias``, at ``baro_rate_hz``, only
   while the sonar has had no valid reading for 0.5 s: above its range).
@@ -54,6 +57,7 @@ from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.alignment import align
 from mavnav.estimator.ekf import Ekf, InitialSigmas
 from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.status import FusionStatus
@@ -83,6 +87,7 @@ class PipelineOptions:
     declination_fn: object = None   # (lat_deg, lon_deg, alt_m) -> rad, e.g. the WMM at the first fix
     gps_delay_compensation: bool = False   # fuse fixes against the state at their valid time
     gps_history_s: float = 1.0             # how far back that state is kept (≥ the GPS latency)
+    filter_rate_hz: float = DEFAULT_FILTER_RATE_HZ   # model bias: EKF predict rate (IMU front end)
 
 
 @dataclass
@@ -99,6 +104,7 @@ class PipelineStats:
     sonar_stuck: int = 0
     sonar_resets: int = 0
     statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
+    warnings: list = field(default_factory=list)   # once each, e.g. the IMU too slow for the motion
 
 
 class StuckSonar:
@@ -162,6 +168,7 @@ class Pipeline:
         self._last_usable_range_us: int | None = None
         self._sonar_returned = True       # the latest usable reading came after a gap (or is the first)
         self._sonar_gated_since_us: int | None = None
+        self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
 
     @property
     def initialized(self) -> bool:
@@ -235,7 +242,18 @@ class Pipeline:
             # nominal period rather than a negative or tiny one, and count it
             self.stats.timing_anomalies += 1
             dt = period
-        if not self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok:
+        if self._frontend is None:           # model thesis: one predict per sample, as the thesis wrote it
+            ok = self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok
+        else:                                # model bias: delta angle/velocity at the filter rate
+            d = self._frontend.add(sample.t_us, sample.gyro_rad_s, sample.accel_m_s2, dt)
+            if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
+                self.stats.warnings.append(self._frontend.warning)
+                self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
+            if d is None:
+                return                       # fusions wait for the end of the filter interval
+            ok = self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
+                                  d.extra_accel_var).ok
+        if not ok:
             self.stats.predict_rejected += 1
         if not self.options.gps_delay_compensation:
             self._fuse_pending(sample)

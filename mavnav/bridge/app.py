@@ -52,7 +52,8 @@ def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
                                          imu_period_s=1.0 / config.imu.sample_rate_hz,
                                          declination_fn=declination_fn if e.declination_from_wmm else None,
                                          gps_delay_compensation=e.gps_delay_compensation and e.model == "bias",
-                                         gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms)))
+                                         gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms),
+                                         filter_rate_hz=e.filter_rate_hz))
 
 
 def build_codec(config: Config) -> Codec:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import statistics
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mavnav.bridge.app import build_bridge, wmm_declination
@@ -85,6 +85,7 @@ class ReplayResult:
     gps: int = 0
     ranges: int = 0
     outputs: int = 0
+    warnings: list = field(default_factory=list)   # the pipeline's, e.g. the IMU too slow for the motion
 
 
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
@@ -141,6 +142,9 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
             sys.stderr.write(f"\rreplay: {result.imu} IMU samples, {result.gps} fixes")
     writer.close()
     result.outputs = writer.frames
+    result.warnings = list(bridge.pipeline.stats.warnings)
+    for warning in result.warnings:
+        sys.stderr.write(f"warning: {warning}\n")
     if progress:
         sys.stderr.write("\n")
     return result
