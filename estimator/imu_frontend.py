@@ -102,7 +102,8 @@ class ImuFrontEnd:
         dth = (g[0] * dt_s, g[1] * dt_s, g[2] * dt_s)
         dv = (f[0] * dt_s, f[1] * dt_s, f[2] * dt_s)
         a, u, ap, vp = self._alpha, self._upsilon, self._dth_prev, self._dv_prev
-        # Savage: β += ½ (α_prev + Δθ_prev/6) × Δθ ; sculling += ½ (α_prev + Δθ_prev/6) × Δv + ½ (υ_prev + Δv_prev/6) × Δθ
+        # Savage: β += ½ (α_prev + Δθ_prev/6) × Δθ;
+        # sculling += ½ (α_prev + Δθ_prev/6) × Δv + ½ (υ_prev + Δv_prev/6) × Δθ
         ca = tuple(a[i] + ap[i] / 6.0 for i in range(3))
         cu = tuple(u[i] + vp[i] / 6.0 for i in range(3))
         c1, c2, c3 = _cross(ca, dth), _cross(ca, dv), _cross(cu, dth)
