@@ -52,6 +52,8 @@ class GpsFix:
     satellites : satellites used
     hdop : horizontal dilution of precision
     speed_m_s, course_deg : ground speed and true course from the RMC of the same epoch, or None
+    h_acc_m, v_acc_m, speed_acc_m_s : the receiver's reported 1-σ accuracies (horizontal, vertical
+        position, m; speed, m/s), or None (NMEA GGA/RMC report none: only logs carry them)
     """
 
     t_us: int
@@ -66,6 +68,9 @@ class GpsFix:
     hdop: float
     speed_m_s: float | None = None
     course_deg: float | None = None
+    h_acc_m: float | None = None
+    v_acc_m: float | None = None
+    speed_acc_m_s: float | None = None
 
     @property
     def height_m(self) -> float:

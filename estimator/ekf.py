@@ -196,25 +196,29 @@ class Ekf:
         return q
 
     # -- fusions -------------------------------------------------------------------------------
-    def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int) -> FusionStatus:
-        """GPS position in local NED (m), with the gate-timeout reset described above."""
+    def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int, r_diag: list[float] | None = None) -> FusionStatus:
+        """GPS position in local NED (m), with the gate-timeout reset described above.
+
+        ``r_diag``: this fix's noise variances (m²), e.g. from the receiver's reported accuracy
+        (:func:`mavnav.estimator.measurements.gps_position.noise_diag_from_accuracy`); default the parameters'.
+        """
         z = np.asarray(pos_ned, dtype=float)
-        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic)
+        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic, r_diag)
         if status.fused or status.reason != "gate":
             self._gps_rejecting_since_us = None
             return status
         if self._gps_rejecting_since_us is None:
             self._gps_rejecting_since_us = t_us
         elif (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            self._reset_position(z, self._plans["gps_pos"].R)
+            self._reset_position(z, self._plans["gps_pos"].R if r_diag is None else np.diag(r_diag))
             self._gps_rejecting_since_us = None
             return status._replace(fused=True, reason="reset")
         return status
 
-    def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int) -> FusionStatus:
-        """GPS horizontal velocity (north, east), m/s."""
+    def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int, r_diag: list[float] | None = None) -> FusionStatus:
+        """GPS horizontal velocity (north, east), m/s; ``r_diag`` as for :meth:`fuse_gps_position`."""
         z = np.asarray(vel_ne_m_s, dtype=float)
-        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic)
+        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic, r_diag)
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
@@ -281,8 +285,9 @@ class Ekf:
         x_new, P_new = kalman.joseph_update_scalar(x, P, sign * y, hp, s, frozen)
         return self._accept(sensor, t_us, x_new, P_new, (y,), (s,), ratio)
 
-    def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None) -> FusionStatus:
-        """Fuse a 2- or 3-vector ``z`` through a measurement-model module."""
+    def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None,
+                     r_diag: list[float] | None = None) -> FusionStatus:
+        """Fuse a 2- or 3-vector ``z`` through a measurement-model module (``r_diag`` overrides the plan's R)."""
         zs = z.tolist()
         m = len(zs)
         if not self.initialized:
@@ -300,7 +305,8 @@ class Ekf:
             HP, HPH = kalman.projected_covariance(P, H)
             S_rows, sign = HPH.tolist(), 1.0
         innovation = tuple(map(operator.sub, zs, hs))
-        terms = gain_terms(S_rows, plan.r_diag, innovation if sign > 0 else tuple(-v for v in innovation),
+        terms = gain_terms(S_rows, plan.r_diag if r_diag is None else r_diag,
+                           innovation if sign > 0 else tuple(-v for v in innovation),
                            frozen is None)
         if terms is None:
             return self._diverged_in_update(sensor, t_us, m)

@@ -58,6 +58,7 @@ from mavnav.estimator.alignment import align
 from mavnav.estimator.ekf import Ekf, InitialSigmas
 from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
 from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
+from mavnav.estimator.measurements import gps_position, gps_velocity
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.status import FusionStatus
@@ -328,12 +329,16 @@ class Pipeline:
             shift = self._history.shift_since(fix.t_us) if self.options.gps_delay_compensation else None
             if shift:
                 pos = pos + shift[0:3]
-            self._report(ekf.fuse_gps_position(pos, fix.t_us))
+            # model bias: the receiver's reported accuracy when it gives one; thesis: its R (4.1)
+            r_pos = gps_position.noise_diag_from_accuracy(fix.h_acc_m, fix.v_acc_m, ekf.params) \
+                if ekf.layout.has_bias else None
+            self._report(ekf.fuse_gps_position(pos, fix.t_us, r_pos))
             if self.options.use_gps_velocity and ekf.layout.has_bias and fix.speed_m_s is not None:
                 vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
                 if shift:
                     vel = vel + shift[3:5]
-                self._report(ekf.fuse_gps_velocity(vel, fix.t_us))
+                r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
+                self._report(ekf.fuse_gps_velocity(vel, fix.t_us, r_vel))
         self._gps.clear()
         for r in self._sonar:
             self._report(self._fuse_sonar(r))

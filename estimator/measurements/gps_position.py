@@ -1,4 +1,9 @@
-"""GPS position (thesis (2.15)): ``h(x) = p`` in local NED, metres."""
+"""GPS position (thesis (2.15)): ``h(x) = p`` in local NED, metres.
+
+Noise: the configured σ (``EKF_GPS_XY_SIG``/``EKF_GPS_Z_SIG``), or, when the receiver reports
+its accuracy (u-blox hAcc/vAcc in a log; NMEA does not), that accuracy with PX4's floors
+(``EKF2_GPS_P_NOISE`` = 0.5 m, vertical 1.5× that), as ekf2 does: ``σ = max(reported, floor)``.
+"""
 
 from __future__ import annotations
 
@@ -25,3 +30,16 @@ def jacobian(x: np.ndarray, n: int) -> np.ndarray:
 
 def noise(params: FilterParams) -> np.ndarray:
     return np.diag([params.gps_xy_sigma_m ** 2, params.gps_xy_sigma_m ** 2, params.gps_z_sigma_m ** 2])
+
+
+H_ACC_FLOOR_M = 0.5
+V_ACC_FLOOR_M = 0.75
+
+
+def noise_diag_from_accuracy(h_acc_m: float | None, v_acc_m: float | None, params: FilterParams) -> list[float] | None:
+    """R's diagonal (m²) from reported accuracies, the configured σ for a missing one; None if none reported."""
+    if h_acc_m is None and v_acc_m is None:
+        return None
+    h = params.gps_xy_sigma_m if h_acc_m is None else max(h_acc_m, H_ACC_FLOOR_M)
+    v = params.gps_z_sigma_m if v_acc_m is None else max(v_acc_m, V_ACC_FLOOR_M)
+    return [h * h, h * h, v * v]

@@ -1,7 +1,8 @@
 """GPS horizontal velocity from RMC speed over ground and course: ``h(x) = [v_n, v_e]``, m/s.
 
 RMC carries no vertical speed, so only north and east are observed. Not in the thesis (its ch. 5.1
-names it as future work); model ``bias`` uses it.
+names it as future work); model ``bias`` uses it. Noise: ``EKF_GPS_V_SIG``, or the receiver's
+reported speed accuracy (u-blox sAcc) with PX4's floor ``EKF2_GPS_V_NOISE`` = 0.3 m/s.
 """
 
 from __future__ import annotations
@@ -36,3 +37,14 @@ def jacobian(x: np.ndarray, n: int) -> np.ndarray:
 
 def noise(params: FilterParams) -> np.ndarray:
     return np.eye(2) * params.gps_vel_sigma_m_s ** 2
+
+
+SPEED_ACC_FLOOR_M_S = 0.3
+
+
+def noise_diag_from_accuracy(speed_acc_m_s: float | None) -> list[float] | None:
+    """R's diagonal ((m/s)²) from a reported speed accuracy; None when there is none."""
+    if speed_acc_m_s is None:
+        return None
+    s = max(speed_acc_m_s, SPEED_ACC_FLOOR_M_S)
+    return [s * s, s * s]

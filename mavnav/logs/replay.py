@@ -50,8 +50,10 @@ def gps_from_message(msg, rx_t_us: int) -> GpsFix:
     course = None if msg.cog == 65535 else msg.cog / 100
     alt = msg.alt / 1000
     geoid = (msg.alt_ellipsoid - msg.alt) / 1000 if msg.alt_ellipsoid else 0.0
+    # MAVLink 2 extensions: accuracies in mm and mm/s, 0 when unknown (our own records, NMEA)
+    h_acc, v_acc, s_acc = (v / 1000 if v else None for v in (msg.h_acc, msg.v_acc, msg.vel_acc))
     return GpsFix(msg.time_usec, rx_t_us, "", msg.lat / 1e7, msg.lon / 1e7, alt, geoid, 1, msg.satellites_visible,
-                  msg.eph / 100, speed, course)
+                  msg.eph / 100, speed, course, h_acc, v_acc, s_acc)
 
 
 def range_from_message(msg) -> RangeSample:

@@ -1,0 +1,46 @@
+"""GPS noise from the receiver's reported accuracy (logs carry u-blox hAcc/vAcc/sAcc; NMEA none)."""
+
+import pytest
+
+from mavnav.drivers.samples import GpsFix, ImuSample
+from mavnav.estimator.ekf import Ekf, EkfOptions
+from mavnav.estimator.geodesy import GeoOrigin
+from mavnav.estimator.measurements import gps_position, gps_velocity
+from mavnav.estimator.params import FilterParams
+from mavnav.pipeline import Pipeline, PipelineOptions
+
+ORIGIN = GeoOrigin(52.8, -4.12, 20.0)
+
+
+def first_gps_statuses(h_acc, v_acc, s_acc):
+    statuses = {}
+    ekf = Ekf(EkfOptions(model="bias"))
+    pipe = Pipeline(ekf, PipelineOptions(origin=ORIGIN, imu_period_s=0.04),
+                    on_status=lambda s: statuses.setdefault(s.sensor, s))
+    for k in range(200):
+        t = k * 40_000
+        if k % 5 == 0:
+            pipe.on_gps(GpsFix(t, t, "", 52.8, -4.12, 20.0, 0.0, 1, 12, 0.6, 0.0, 0.0, h_acc, v_acc, s_acc))
+        pipe.on_imu(ImuSample(t, (0.0, 0.0, 0.0), (0.0, 0.0, -9.80665), (0.2, 0.0, 0.4), 101325.0, 25.0, 5.0))
+    return ekf, statuses
+
+
+def test_reported_accuracy_sets_r_with_floors():
+    p = FilterParams()
+    assert gps_position.noise_diag_from_accuracy(None, None, p) is None
+    assert gps_position.noise_diag_from_accuracy(2.0, 3.0, p) == [4.0, 4.0, 9.0]
+    assert gps_position.noise_diag_from_accuracy(0.1, None, p) == [0.25, 0.25, p.gps_z_sigma_m ** 2]   # floor 0.5 m
+    assert gps_velocity.noise_diag_from_accuracy(0.08) == pytest.approx([0.09, 0.09])                  # floor 0.3
+    assert gps_velocity.noise_diag_from_accuracy(None) is None
+
+
+def test_pipeline_fuses_with_the_fix_accuracy():
+    ekf, reported = first_gps_statuses(1.5, 2.0, 0.6)
+    _, configured = first_gps_statuses(None, None, None)
+    # innovation variance = H P Hᵀ + R: the same P, so the difference is R's
+    d_pos = [a - b for a, b in zip(reported["gps_pos"].innovation_var, configured["gps_pos"].innovation_var,
+                                   strict=True)]
+    s = ekf.params.gps_xy_sigma_m ** 2
+    assert d_pos == pytest.approx([2.25 - s, 2.25 - s, 4.0 - ekf.params.gps_z_sigma_m ** 2])
+    d_vel = reported["gps_vel"].innovation_var[0] - configured["gps_vel"].innovation_var[0]
+    assert d_vel == pytest.approx(0.36 - ekf.params.gps_vel_sigma_m_s ** 2)
