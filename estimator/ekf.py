@@ -6,10 +6,13 @@ and divergence resets. When to call which fusion (sensor rates, priorities, sona
 the pipeline's policy.
 
 GPS gate timeout (documented policy): while every GPS position fix fails the gate for longer
-than ``gate_timeout_s`` (measured on the fixes' own timestamps), the next fix resets position to
-GPS (variance = R), inflates velocity variance, and increments ``reset_counter``. A single 50 m
-jump is thus rejected; a real step (e.g. GPS re-acquired far away after dead reckoning) is
-accepted through a reset after the timeout.
+than ``gate_timeout_s`` (measured on the fixes' own timestamps), the filter resets position and
+velocity to GPS, but only once the last refused fixes agree with each other on one
+constant-velocity track (estimator/gps_glitch.py), so a glitching receiver cannot make a
+sawtooth of resets; each reset increments ``reset_counter`` and is described, with the size of
+the jump, in ``last_reset`` / ``last_reset_reason``. A single 50 m jump is thus rejected; a real
+step (e.g. GPS re-acquired far away after dead reckoning) is accepted through a reset after the
+timeout.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 
 from mavnav.estimator import kalman
 from mavnav.estimator.fusion_plan import FusionPlan, make_plan
+from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consistent_track
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.params import FilterParams, with_changes
 from mavnav.estimator.predict import Propagator, process_noise_diag
@@ -86,6 +90,8 @@ class Ekf:
         self._sigmas = InitialSigmas()
         self._last_good_x = self.x.copy()
         self._gps_rejecting_since_us: int | None = None
+        self._refused_fixes: list = []
+        self.last_reset: ResetRecord | None = None
         self._propagator = Propagator(self.layout)
         self._q_dt = math.nan
         self._q_samples = 1
@@ -177,7 +183,7 @@ class Ekf:
         self._steps += 1
         if not (math.isfinite(sum(xs)) and abs(norm2 - 1.0) < QUAT_NORM_TOLERANCE and P[2, 2] < POS_VAR_LIMIT_M2
                 and (self._steps % 64 or self._healthy_covariance(P))):
-            self._divergence_reset("predict diverged")
+            self._divergence_reset("predict diverged", t_us)
             return PredictStatus(t_us, dt_s, True, "reset")
         if abs(norm2 - 1.0) > 1e-12:
             inv = 1.0 / math.sqrt(norm2)
@@ -207,12 +213,18 @@ class Ekf:
         if status.fused or status.reason != "gate":
             self._gps_rejecting_since_us = None
             return status
+        r = self._plans["gps_pos"].r_diag if r_diag is None else r_diag
         if self._gps_rejecting_since_us is None:
             self._gps_rejecting_since_us = t_us
-        elif (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            self._reset_position(z, self._plans["gps_pos"].R if r_diag is None else np.diag(r_diag))
-            self._gps_rejecting_since_us = None
-            return status._replace(fused=True, reason="reset")
+            self._refused_fixes = []
+        keep_us = t_us - round(1.25 * CONSISTENT_SPAN_S * 1e6)      # the last ~1 s of refused fixes
+        self._refused_fixes = [*(f for f in self._refused_fixes[-64:] if f[0] >= keep_us), (t_us, z, r)]
+        if (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
+            track = consistent_track(self._refused_fixes)
+            if track is not None:
+                self._reset_to_gps(*track, r, t_us)
+                self._gps_rejecting_since_us = None
+                return status._replace(fused=True, reason="reset")
         return status
 
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int, r_diag: list[float] | None = None) -> FusionStatus:
@@ -328,7 +340,7 @@ class Ekf:
         # update also checks P⁺ in full (finite, positive diagonal, bounded).
         if not (math.isfinite(sum(xs)) and abs(norm - 1.0) < QUAT_NORM_TOLERANCE
                 and (self._updates % 16 or self._healthy_covariance(P_new))):
-            self._divergence_reset(f"{sensor} update diverged")
+            self._divergence_reset(f"{sensor} update diverged", t_us)
             return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, False, "diverged")
         inv = 1.0 / norm
         x_new[6:10] = (w * inv, qx * inv, qy * inv, qz * inv)   # quaternion renormalisation
@@ -341,7 +353,7 @@ class Ekf:
         return FusionStatus(sensor, t_us, innovation, innovation_var, ratio, False, "gate")
 
     def _diverged_in_update(self, sensor: str, t_us: int, m: int) -> FusionStatus:
-        self._divergence_reset(f"{sensor} update diverged: innovation variance not positive")
+        self._divergence_reset(f"{sensor} update diverged: innovation variance not positive", t_us)
         return self._refuse(sensor, t_us, m, "diverged")
 
     # -- integrity -----------------------------------------------------------------------------
@@ -351,21 +363,38 @@ class Ekf:
         return bool(math.isfinite(float(P.sum())) and diag.min() > 0.0 and diag[:3].max() < POS_VAR_LIMIT_M2
                     and diag[3:6].max() < VEL_VAR_LIMIT)
 
-    def _divergence_reset(self, reason: str) -> None:
+    def _divergence_reset(self, reason: str, t_us: int = 0) -> None:
+        jump_p = float(np.linalg.norm(self.x[POS] - self._last_good_x[POS]))
+        jump_v = float(np.linalg.norm(self.x[VEL] - self._last_good_x[VEL]))
         self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
         self.reset_counter += 1
         self.last_reset_reason = reason
+        self.last_reset = ResetRecord(t_us, reason, jump_p, jump_v)
 
-    def _reset_position(self, pos_ned: np.ndarray, R: np.ndarray) -> None:
-        self.x, self.P = self.x.copy(), self.P.copy()
-        self.x[POS] = pos_ned
-        self.P[POS, :] = 0.0
-        self.P[:, POS] = 0.0
-        self.P[POS, POS] = R
-        self.P[VEL, VEL] += np.eye(3) * self._sigmas.vel_m_s ** 2
+    def _reset_to_gps(self, pos_ned: np.ndarray, vel_ned: np.ndarray, vel_var: np.ndarray, r_diag: list[float],
+                      t_us: int) -> None:
+        """Position (and velocity, if the fit knows it better) to the consistent GPS track."""
+        x, P = self.x.copy(), self.P.copy()
+        jump_p = float(np.linalg.norm(pos_ned - x[POS]))
+        x[POS] = pos_ned
+        P[POS, :] = 0.0
+        P[:, POS] = 0.0
+        P[POS, POS] = np.diag(r_diag)
+        jump_v = 0.0
+        if float(np.sum(vel_var)) < float(np.trace(P[VEL, VEL])):
+            jump_v = float(np.linalg.norm(vel_ned - x[VEL]))
+            x[VEL] = vel_ned
+            P[VEL, :] = 0.0
+            P[:, VEL] = 0.0
+            P[VEL, VEL] = np.diag(vel_var)
+        else:
+            P[VEL, VEL] += np.eye(3) * self._sigmas.vel_m_s ** 2
+        self.x, self.P = x, P
         self.reset_counter += 1
-        self.last_reset_reason = "GPS gate timeout: position reset to GPS"
+        self.last_reset_reason = (f"GPS gate timeout: position reset to consistent GPS fixes by {jump_p:.1f} m, "
+                                  f"velocity by {jump_v:.1f} m/s")
+        self.last_reset = ResetRecord(t_us, self.last_reset_reason, jump_p, jump_v)
         self._last_good_x = self.x.copy()
 
     def reset_down(self, pos_down_m: float, sigma_m: float, reason: str) -> None:

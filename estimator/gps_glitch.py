@@ -1,0 +1,64 @@
+"""GPS glitch recovery: when to trust fixes that the gate has refused for too long (pure).
+
+After ``EKF_GATE_TOUT`` seconds of refused fixes the filter may itself be wrong (dead reckoning
+drifted) or the receiver may be glitching (multipath, a jump and back). Resetting to the first
+fix after the timeout, as the filter used to, makes a sawtooth when the receiver is the problem:
+reset to a glitch, drift, reset again. ArduPilot's EKF3 and PX4's ekf2 reset only to a GPS whose
+recent fixes agree with each other. So here a reset needs the refused fixes of the last second
+to lie on one constant-velocity track (each within :data:`CONSISTENCY_SIGMA` of the
+least-squares line, in its own horizontal and vertical σ, and the speed plausible); the reset
+then takes that track's position, and its velocity when the fit knows the velocity better than
+the filter does (with a 3 m receiver 1 s of fixes rarely does: the GPS velocity update that
+follows sets it), and reports the size of both jumps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+CONSISTENT_FIXES = 5               # at least this many fixes…
+CONSISTENT_SPAN_S = 1.0            # …spanning at least this long (0.4 s of 3 m fixes fit 48 m/s)
+CONSISTENCY_SIGMA = 2.0
+MAX_SPEED_M_S = 100.0
+
+
+@dataclass(frozen=True, slots=True)
+class ResetRecord:
+    """One reset: when, why, and how far it moved the state (m, m/s)."""
+
+    t_us: int
+    reason: str
+    position_jump_m: float
+    velocity_jump_m_s: float
+
+
+def consistent_track(fixes: list[tuple[int, np.ndarray, list[float]]]):
+    """``(position at the last fix, velocity NED, velocity variance per axis)`` if the last fixes
+    agree, else None.
+
+    A least-squares constant-velocity line through ``fixes``, which must span at least
+    :data:`CONSISTENT_SPAN_S` and number at least :data:`CONSISTENT_FIXES`
+    (``(t_us, pos_ned (3,), r_diag (3,) m²)``, oldest first); every fix must lie within
+    :data:`CONSISTENCY_SIGMA` of it. The velocity variance is the fit's: ``σ² / Σ(t − t̄)²``.
+    """
+    recent = fixes
+    if len(recent) < CONSISTENT_FIXES or (recent[-1][0] - recent[0][0]) < CONSISTENT_SPAN_S * 1e6 - 1:
+        return None
+    t = np.array([(f[0] - recent[-1][0]) / 1e6 for f in recent])
+    z = np.array([f[1] for f in recent])
+    r = np.array([f[2] for f in recent])
+    spread = float(np.sum((t - t.mean()) ** 2))
+    if not spread > 0:
+        return None
+    vel = ((t - t.mean()) @ (z - z.mean(axis=0))) / spread
+    pos = z.mean(axis=0) + vel * (0.0 - t.mean())
+    if not math.hypot(vel[0], vel[1]) <= MAX_SPEED_M_S:
+        return None
+    miss = z - (pos + np.outer(t, vel))
+    limit = CONSISTENCY_SIGMA * np.sqrt(r)
+    if not (np.hypot(miss[:, 0], miss[:, 1]) <= limit[:, 0]).all() or not (np.abs(miss[:, 2]) <= limit[:, 2]).all():
+        return None
+    return pos, vel, r.mean(axis=0) / spread
