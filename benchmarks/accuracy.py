@@ -26,7 +26,7 @@ from report import emit, header  # noqa: E402
 
 from mavnav.config import load_preset  # noqa: E402
 
-SCENARIOS = ("rest", "rest-thesis", "hover", "box", "circle", "gps-outage")
+SCENARIOS = ("rest", "rest-thesis", "hover", "box", "circle", "gps-outage", "realistic")
 MODELS = ("thesis", "bias")
 PRESETS = ("empirical", "datasheet", "allan", "datasheet-density", "allan-density")
 NOISE = Path(__file__).resolve().parents[1] / "config" / "noise"

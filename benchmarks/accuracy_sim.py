@@ -24,7 +24,15 @@ from mavnav.estimator.params import FilterParams
 from mavnav.estimator.quaternion import euler_from_quat, quat_to_dcm, wrap_pi
 from mavnav.magnetic import EarthField
 from mavnav.pipeline import Pipeline, PipelineOptions
-from mavnav.sitl.sensors import ISA_SEA_LEVEL_PA, GpsErrors, GpsModel, ImuErrors, SonarErrors, SonarModel
+from mavnav.sitl.sensors import (
+    ISA_SEA_LEVEL_PA,
+    GpsErrors,
+    GpsModel,
+    ImuErrors,
+    SonarErrors,
+    SonarModel,
+    scenario_errors,
+)
 from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
 
 RATE_HZ = 819.2
@@ -81,6 +89,15 @@ def imu_samples(truth: TruthArrays, rng: np.random.Generator, e: ImuErrors, fiel
     drift = np.cumsum(rng.standard_normal(n)) * e.baro_drift_pa_rts * math.sqrt(dt)
     pressure = np.array([pressure_at_height(-d, p0) for d in truth.pos[:, 2]]) + drift + e.baro_noise_pa * \
         rng.standard_normal(n)
+    if e.vibration_line_m_s2 or e.vibration_white_m_s2 or e.vibration_gyro_rad_s or any(e.mag_motor_gauss_frd):
+        # scenario realistic: the motor effects of sitl/sensors.py, from their own random stream
+        extra = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0])
+        k = np.linalg.norm(truth.force, axis=1)[:, None] / 9.80665
+        line = e.vibration_line_m_s2 * np.sin(2 * math.pi * e.vibration_line_hz * truth.t[:, None]
+                                              + extra.uniform(0, 2 * math.pi, 3))
+        accel = accel + k * (line + e.vibration_white_m_s2 * extra.standard_normal((n, 3)))
+        gyro = gyro + k * e.vibration_gyro_rad_s * extra.standard_normal((n, 3))
+        mag = mag + k * np.asarray(e.mag_motor_gauss_frd)
     gyro = quantise(gyro, chip.GYRO_SCALE_RAD_S[300], 14)
     accel = quantise(accel, chip.ACCEL_M_S2_PER_LSB, 14)
     mag = quantise(mag, chip.MAG_GAUSS_PER_LSB, 14)
@@ -135,8 +152,9 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     field, declination = earth()
     rng = np.random.default_rng(seed)
     origin = GeoOrigin(START[0], START[1], START[2] + GEOID)
-    imu = imu_samples(truth, np.random.default_rng(rng.integers(2**63)), ImuErrors(), field)
-    fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), GpsErrors(), origin)
+    imu_errors, gps_errors = scenario_errors(name)
+    imu = imu_samples(truth, np.random.default_rng(rng.integers(2**63)), imu_errors, field)
+    fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), gps_errors, origin)
     ranges = sonar_samples(truth, np.random.default_rng(rng.integers(2**63)), SonarErrors())
     ekf = Ekf(EkfOptions(model=model, gate=gate, update_attitude=update_attitude), params)
     compensate = model == "bias" if delay_compensation is None else delay_compensation

@@ -114,7 +114,8 @@ class MavlinkConfig:
 
 @dataclass(frozen=True)
 class SitlConfig:
-    scenario: str = setting("box", choices=("rest", "rest-thesis", "hover", "box", "circle", "gps-outage"))
+    scenario: str = setting("box", choices=("rest", "rest-thesis", "hover", "box", "circle", "gps-outage",
+                                                   "realistic"))
     duration_s: float = setting(0.0, min=0.0, max=86400.0, unit="s", doc="0: the scenario's own length")
     speedup: float = setting(1.0, min=0.0, max=10000.0, doc="0: as fast as the CPU allows")
     seed: int = setting(1, min=0, max=2**31 - 1)

@@ -32,6 +32,7 @@ from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.magnetic import EarthField
 from mavnav.sitl.autopilot import FakeAutopilot
 from mavnav.sitl.devices.ls20031 import FakeSerialLink
+from mavnav.sitl.sensors import scenario_errors
 from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
 from mavnav.sitl.world import GEOID_SEPARATION_M, World
 
@@ -106,7 +107,7 @@ class SitlRun:
         earth = EarthField()
         field_at = earth.at(s.start_lat_deg, s.start_lon_deg, s.start_alt_m, MAGNETIC_EPOCH_YEAR)
         self.world = World(self.clock, self.trajectory, self.truth_origin, field_at.field_ned_gauss, options.seed,
-                           GPS_OUTAGES.get(options.scenario))
+                           GPS_OUTAGES.get(options.scenario), *scenario_errors(options.scenario))
         self.autopilot = None if options.autopilot else FakeAutopilot(
             self.clock, options.fake_autopilot or config.mavlink.profile, keep=options.keep_messages)
         urls = [options.autopilot or self.autopilot.url] + ([options.gcs] if options.gcs else [])

@@ -6,6 +6,14 @@ the start location (São Carlos by default) plus noise; a barometer with ISA pre
 slow drift; a GPS at 10 Hz whose error is a first-order Gauss–Markov process (≈ 2.5 m, τ = 300 s)
 plus white noise and rare outliers, delivered ``latency_s`` late; a sonar with 1 cm noise, its
 20–765 cm limits, rare spikes and dropouts.
+
+Scenario ``realistic`` (:func:`scenario_errors`) adds what real flight logs show and the
+defaults leave out: motor vibration on the accelerometers and gyros (a 150 Hz line plus
+broadband noise, both proportional to throttle), a larger accelerometer turn-on bias (0.25 m/s²),
+a magnetometer disturbance from the motor currents proportional to throttle (a fixed body-frame
+vector, 0.08 gauss at hover: ~15 % of the Earth's field, the motor interference ArduPilot's
+COMPASS_MOT calibrates), and GPS glitches (multipath: a 10–20 m offset lasting 2–5 s, about one
+per minute) on a 150 ms latency. Throttle is taken as the thrust over hover thrust, ``|f| / g``.
 """
 
 from __future__ import annotations
@@ -34,6 +42,17 @@ class ImuErrors:
     mag_noise_gauss: float = 1.0e-3
     baro_noise_pa: float = 3.0
     baro_drift_pa_rts: float = 0.3       # Pa/√s
+    vibration_line_m_s2: float = 0.0     # amplitude of the motor line at hover, each axis
+    vibration_line_hz: float = 150.0
+    vibration_white_m_s2: float = 0.0    # broadband σ at hover
+    vibration_gyro_rad_s: float = 0.0    # broadband gyro σ at hover
+    mag_motor_gauss_frd: tuple = (0.0, 0.0, 0.0)   # motor-current field at hover, body frame
+
+
+def throttle(specific_force_frd) -> float:
+    """Thrust relative to hover, |f| / g (1.0 hovering, 0 in free fall)."""
+    f = specific_force_frd
+    return math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / 9.80665
 
 
 class ImuModel:
@@ -57,6 +76,12 @@ class ImuModel:
         self._chunk = chunk
         self._noise = np.empty((0, 17))
         self._i = 0
+        self._realistic = errors.vibration_line_m_s2 > 0 or errors.vibration_white_m_s2 > 0 or \
+            errors.vibration_gyro_rad_s > 0 or any(errors.mag_motor_gauss_frd)
+        # its own stream, so the default scenarios draw exactly what they always drew
+        self._extra_rng = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0])
+        self._phase = self._extra_rng.uniform(0, 2 * math.pi, 3)
+        self._t = 0.0
 
     def _next_noise(self) -> np.ndarray:
         if self._i >= len(self._noise):
@@ -78,7 +103,20 @@ class ImuModel:
         c_bn = quat_to_dcm(truth.quat)
         mag = c_bn.T @ self._field + e.mag_noise_gauss * n[13:16]
         pressure = pressure_at_height(-truth.pos_ned[2], self._p0) + self._baro_drift + e.baro_noise_pa * n[16]
+        if self._realistic:
+            gyro, accel, mag = self._motor_effects(truth, gyro, accel, mag)
         return gyro, accel, mag, pressure
+
+    def _motor_effects(self, truth: TruthState, gyro, accel, mag):
+        e = self.errors
+        k = throttle(truth.specific_force_frd)
+        r = self._extra_rng.standard_normal(6)
+        line = e.vibration_line_m_s2 * np.sin(2 * math.pi * e.vibration_line_hz * self._t + self._phase)
+        self._t += 1.0 / e.rate_hz
+        accel = accel + k * (line + e.vibration_white_m_s2 * r[0:3])
+        gyro = gyro + k * e.vibration_gyro_rad_s * r[3:6]
+        mag = mag + k * np.asarray(e.mag_motor_gauss_frd)
+        return gyro, accel, mag
 
 
 @dataclass(frozen=True)
@@ -91,6 +129,9 @@ class GpsErrors:
     outlier_m: float = 25.0
     latency_s: float = 0.1
     velocity_sigma_m_s: float = 0.1
+    glitch_per_fix: float = 0.0          # probability that a multipath glitch starts at a fix
+    glitch_m: tuple = (10.0, 20.0)       # horizontal offset range, m
+    glitch_s: tuple = (2.0, 5.0)         # duration range, s
 
 
 class GpsModel:
@@ -103,6 +144,9 @@ class GpsModel:
         dt = 1.0 / errors.rate_hz
         self._phi = math.exp(-dt / errors.markov_tau_s)
         self._drive = np.array(errors.markov_sigma_m) * math.sqrt(1 - self._phi**2)
+        self._glitch_rng = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0])
+        self._glitch = np.zeros(3)
+        self._glitch_fixes_left = 0
 
     def error(self) -> tuple[np.ndarray, np.ndarray]:
         """(position error NED m, velocity error NE m/s) of the next fix."""
@@ -111,7 +155,21 @@ class GpsModel:
         err = self._state + np.array(self.errors.white_sigma_m) * rng.standard_normal(3)
         if rng.random() < self.errors.outlier_probability:
             err = err + rng.normal(0, self.errors.outlier_m, 3)
+        if self.errors.glitch_per_fix > 0:
+            err = err + self._next_glitch()
         return err, self.errors.velocity_sigma_m_s * rng.standard_normal(2)
+
+    def _next_glitch(self) -> np.ndarray:
+        e, g = self.errors, self._glitch_rng
+        if self._glitch_fixes_left > 0:
+            self._glitch_fixes_left -= 1
+            return self._glitch
+        if g.random() < e.glitch_per_fix:
+            bearing, size = g.uniform(0, 2 * math.pi), g.uniform(*e.glitch_m)
+            self._glitch = np.array([size * math.cos(bearing), size * math.sin(bearing), 0.0])
+            self._glitch_fixes_left = round(g.uniform(*e.glitch_s) * e.rate_hz) - 1
+            return self._glitch
+        return np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -137,3 +195,15 @@ class SonarModel:
         if u < self.errors.dropout_probability + self.errors.spike_probability:
             return float(self._rng.uniform(0.2, 7.6))
         return r + self.errors.noise_m * float(self._rng.standard_normal())
+
+
+REALISTIC_IMU = ImuErrors(accel_turn_on_bias_m_s2=0.25, vibration_line_m_s2=1.5, vibration_white_m_s2=0.5,
+                          vibration_gyro_rad_s=0.02, mag_motor_gauss_frd=(0.03, -0.02, 0.07))
+REALISTIC_GPS = GpsErrors(latency_s=0.15, glitch_per_fix=1.0 / 600.0)
+
+
+def scenario_errors(name: str) -> tuple[ImuErrors, GpsErrors]:
+    """The sensor error models a scenario flies with: ``realistic`` gets the real-flight ones."""
+    if name == "realistic":
+        return REALISTIC_IMU, REALISTIC_GPS
+    return ImuErrors(), GpsErrors()

@@ -176,6 +176,12 @@ def scenario(name: str) -> Trajectory:
         return Waypoints([0, 0, -0.25], [(5.0, [0, 0, -0.25]), (6.0, [0, 0, -3.0]), (15.0, [30, 0, -3.0]),
                                          (15.0, [30, 30, -3.0]), (15.0, [0, 30, -3.0]), (15.0, [0, 0, -3.0]),
                                          (6.0, [0, 0, -0.25]), (5.0, [0, 0, -0.25])])
+    if name == "realistic":
+        # a survey-like flight at 10 m with brisk 40 m legs (its sensor errors: sitl/sensors.py)
+        legs = [(5.0, [0, 0, -0.25]), (6.0, [0, 0, -10.0])]
+        legs += [(9.0, [40, 0, -10.0]), (9.0, [40, 40, -10.0]), (9.0, [0, 40, -10.0]), (9.0, [0, 0, -10.0])] * 2
+        legs += [(8.0, [0, 0, -0.25]), (5.0, [0, 0, -0.25])]
+        return Waypoints([0, 0, -0.25], legs)
     raise ValueError(f"unknown scenario {name!r}")
 
 
