@@ -243,17 +243,23 @@ class Ekf:
         """Barometric height above the origin, m."""
         return self._fuse_scalar("baro", baro_height, float(height_m), t_us, self._frozen_kinematic)
 
-    def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
-        """Tilt-compensate the field with the current roll/pitch and fuse the heading."""
+    def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
+        """Tilt-compensate the field with the current roll/pitch and fuse the heading.
+
+        ``r_scale`` multiplies the heading variance (a disturbed field, see
+        :func:`mavnav.estimator.measurements.mag_yaw.disturbance_scale`); ``inf`` refuses the sample.
+        """
         mag = np.asarray(mag_frd, dtype=float)
         if not (np.isfinite(mag).all() and math.isfinite(declination_rad)):
             return self._refuse("mag", t_us, 1, "non-finite")
+        if r_scale == math.inf:
+            return self._refuse("mag", t_us, 1, "field disturbed")
         roll, pitch, _ = euler_from_quat(self.x[QUAT])
-        return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us)
+        return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us, r_scale)
 
-    def fuse_yaw(self, yaw_rad: float, t_us: int) -> FusionStatus:
+    def fuse_yaw(self, yaw_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
-        return self._fuse_scalar("mag", mag_yaw, float(yaw_rad), t_us, None, wrap=True)
+        return self._fuse_scalar("mag", mag_yaw, float(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
 
     def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
         """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""
@@ -266,7 +272,7 @@ class Ekf:
         return FusionStatus(sensor, t_us, nan, nan, math.nan, False, reason)
 
     def _fuse_scalar(self, sensor: str, model, z: float, t_us: int, frozen: slice | None, args: tuple = (),
-                     wrap: bool = False) -> FusionStatus:
+                     wrap: bool = False, r_scale: float = 1.0) -> FusionStatus:
         """Fuse one scalar ``z`` through a measurement-model module."""
         if not self.initialized:
             return self._refuse(sensor, t_us, 1, "not initialised")
@@ -277,7 +283,7 @@ class Ekf:
         if plan.selection is not None:
             k, sign = plan.selection[0].start, plan.selection[1]
             y = z - sign * float(x[k])
-            hp, s = P[k], float(P[k, k]) + plan.r_diag[0]     # sign-free: see kalman.selection_of
+            hp, s = P[k], float(P[k, k]) + plan.r_diag[0] * r_scale     # sign-free: see kalman.selection_of
         else:
             if plan.H is None:
                 h, hrow = model.predict_and_jacobian(x, self.layout.size, *args)
@@ -286,7 +292,7 @@ class Ekf:
                 h = float(hrow.dot(x))
             y, sign = z - h, 1.0
             hp = np.dot(hrow, P)
-            s = float(hp.dot(hrow)) + plan.r_diag[0]
+            s = float(hp.dot(hrow)) + plan.r_diag[0] * r_scale
         if wrap:
             y = wrap_pi(y)
         if not (math.isfinite(s) and s > 0.0):

@@ -58,7 +58,7 @@ from mavnav.estimator.alignment import align
 from mavnav.estimator.ekf import Ekf, InitialSigmas
 from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
 from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
-from mavnav.estimator.measurements import gps_position, gps_velocity
+from mavnav.estimator.measurements import gps_position, gps_velocity, mag_yaw
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.status import FusionStatus
@@ -169,6 +169,7 @@ class Pipeline:
         self._last_usable_range_us: int | None = None
         self._sonar_returned = True       # the latest usable reading came after a gap (or is the first)
         self._sonar_gated_since_us: int | None = None
+        self._mag_ref: tuple[float, float] | None = None
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
 
     @property
@@ -309,6 +310,8 @@ class Pipeline:
         self.options.declination_rad = float(np.float32(self.options.declination_rad))
         has_mag = math.isfinite(float(np.sum(mag))) and np.hypot(mag[0], mag[1]) > 1e-6
         q = align(accel, mag if has_mag else None, self.options.declination_rad)
+        # the undisturbed field: its magnitude and dip at alignment (motors idle or off)
+        self._mag_ref = mag_yaw.field_magnitude_and_inclination(mag, q) if has_mag else None
         p = self.ekf.params
         # static alignment: the vehicle is at rest (0.1 m/s), and the sonar, when it gave the
         # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
@@ -346,7 +349,12 @@ class Pipeline:
         t = sample.t_us
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
-            self._report(ekf.fuse_mag(np.array(sample.mag_gauss), self.options.declination_rad, t))
+            mag = np.array(sample.mag_gauss)
+            scale = 1.0
+            if ekf.layout.has_bias and self._mag_ref is not None:   # model bias: de-weight a disturbed field
+                scale = mag_yaw.disturbance_scale(*mag_yaw.field_magnitude_and_inclination(mag, ekf.x[6:10]),
+                                                  *self._mag_ref)
+            self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
         if t >= self._next_baro_us and self._ref_pressure_pa:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
             self._on_baro(sample.pressure_pa, t)
