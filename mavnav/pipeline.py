@@ -2,19 +2,21 @@
 
 Policy (the thesis's, extended for model ``bias``):
 
-- Start-up: average the IMU at rest for ``align_s`` (roll/pitch from the accelerometer, yaw from
-  the magnetometer), wait for the first good GPS fix (or use the configured origin), then start
-  the filter. The NED origin is the fix's latitude/longitude, at ground level: its height minus
-  the sonar range when the sonar is valid, so that the start sits at ``p_d = −range`` (the
-  thesis's rest test: 0.70 m above the floor is ``p_d = −0.70``). The barometer's reference
+- Start-up (a log that starts mid-flight, GPS speed above 1 m/s: model ``bias`` starts from the
+  fix's velocity with a wider attitude σ instead of from rest): average the IMU at rest for
+  ``align_s`` (roll/pitch from the accelerometer, yaw from the magnetometer), wait for the first
+  good GPS fix (or use the configured origin), then start the filter. The NED origin is the fix's
+  latitude/longitude, at ground level: its height minus the sonar range when the sonar is valid,
+  so that the start sits at ``p_d = −range`` (the thesis's rest test: 0.70 m above the floor is
+  ``p_d = −0.70``). The barometer's reference
   pressure is the mean pressure during alignment.
 - Each IMU sample predicts (model ``thesis``), or goes through the IMU front end
   (estimator/imu_frontend.py: delta angle/velocity with coning and sculling, one predict per
   ``filter_rate_hz`` interval, low-rate logs one per sample; model ``bias``); after each predict
-  whatever arrived since the last one is fused in the
-  thesis's priority order: GPS (position, then RMC velocity for model ``bias``), sonar, then
-  magnetometer (at ``mag_rate_hz``), then barometer (model ``bias``, at ``baro_rate_hz``, only
-  while the sonar has had no valid reading for 0.5 s: above its range).
+  whatever arrived since the last one is fused in the thesis's priority order: GPS (position,
+  then RMC velocity for model ``bias``), sonar, then magnetometer (at ``mag_rate_hz``), then
+  barometer (model ``bias``, at ``baro_rate_hz``, only while the sonar has had no valid reading
+  for 0.5 s: above its range).
 - Invalid sonar samples and GPS fixes without a fix never reach the filter, nor does a sonar
   reading farther than 0.5 m from both of the two before it (a spike; a real step is fused from
   its second reading on; after a gap of 0.5 s the first reading always waits for a second).
@@ -65,6 +67,7 @@ from mavnav.estimator.status import FusionStatus
 from mavnav.state_history import StateHistory
 
 SONAR_FRESH_US = 500_000
+MOVING_START_M_S = 1.0       # model bias: a start faster than this takes its velocity from the GPS
 SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
 SONAR_GATE_TIMEOUT_US = 1_000_000   # refused this long in a row: the height is reset to the sonar
 BARO_OFFSET_GAIN = 0.05      # per baro reading at 10 Hz: the offset follows the estimate in ≈ 2 s
@@ -316,7 +319,14 @@ class Pipeline:
         # static alignment: the vehicle is at rest (0.1 m/s), and the sonar, when it gave the
         # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
         sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, pos_down_m=0.05 if height > 0 else None, vel_m_s=0.1)
-        self.ekf.initialize(pos, [0.0, 0.0, 0.0], q, sigmas)
+        vel = [0.0, 0.0, 0.0]
+        moving = self._gps[-1] if self._gps and self._gps[-1].speed_m_s is not None else None
+        if moving is not None and moving.speed_m_s > MOVING_START_M_S and self.ekf.layout.has_bias:
+            # a log that starts mid-flight: start from the GPS velocity, not from rest
+            vel = [*velocity_from_rmc(moving.speed_m_s, math.radians(moving.course_deg or 0.0)), 0.0]
+            sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, vel_m_s=max(0.5, p.gps_vel_sigma_m_s),
+                                   roll_pitch_rad=0.1)
+        self.ekf.initialize(pos, vel, q, sigmas)
         self._ref_pressure_pa = pressure if pressure > 0 else None
         self._start_height_m = -float(pos[2])
         self._gps.clear()

@@ -44,3 +44,18 @@ def test_pipeline_fuses_with_the_fix_accuracy():
     assert d_pos == pytest.approx([2.25 - s, 2.25 - s, 4.0 - ekf.params.gps_z_sigma_m ** 2])
     d_vel = reported["gps_vel"].innovation_var[0] - configured["gps_vel"].innovation_var[0]
     assert d_vel == pytest.approx(0.36 - ekf.params.gps_vel_sigma_m_s ** 2)
+
+
+def test_a_log_starting_mid_flight_starts_from_the_gps_velocity():
+    """Cruising north at 8 m/s when the data start: the filter starts at 8 m/s, not at rest."""
+    for model, expected in (("bias", 8.0), ("thesis", 0.0)):
+        ekf = Ekf(EkfOptions(model=model))
+        pipe = Pipeline(ekf, PipelineOptions(origin=ORIGIN, imu_period_s=0.04))
+        for k in range(30):
+            t = k * 40_000
+            if k % 5 == 0:
+                pipe.on_gps(GpsFix(t, t, "", 52.8 + 8.0 * t / 1e6 / 111_200, -4.12, 20.0, 0.0, 1, 12, 0.6, 8.0, 0.0))
+            pipe.on_imu(ImuSample(t, (0.0, 0.0, 0.0), (0.0, 0.0, -9.80665), (0.2, 0.0, 0.4), 101325.0, 25.0, 5.0))
+            if ekf.initialized:
+                break
+        assert ekf.initialized and ekf.velocity_ned[0] == pytest.approx(expected, abs=1e-9)
