@@ -89,6 +89,57 @@ def yardstick(src: Path) -> dict[str, float] | None:
             "yaw deg": float(np.sqrt(np.mean(np.degrees(d[:, 2]) ** 2)))}
 
 
+def magnetometer_heading_gap(src: Path) -> float | None:
+    """RMS of (the log's own tilt-compensated magnetometer heading − its EKF's yaw), deg, with the
+    EKF's attitude for the tilt and its declination (PX4 EKF2_MAG_DECL): how far a heading-only
+    magnetometer fusion can be from that EKF on this log. PX4 logs only; None otherwise."""
+    if src.suffix != ".ulg":
+        return None
+    from pyulog import ULog
+
+    from mavnav.estimator.measurements.mag_yaw import yaw_from_magnetometer
+    from mavnav.estimator.quaternion import euler_from_quat
+
+    ulog = ULog(str(src))
+    topics = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
+    att, mag = topics.get("vehicle_attitude"), topics.get("vehicle_magnetometer")
+    if att is None or mag is None or "magnetometer_ga[0]" not in mag:
+        return None
+    decl = np.radians(float(ulog.initial_parameters.get("EKF2_MAG_DECL", 0.0)))
+    q = np.column_stack([att[f"q[{k}]"] for k in range(4)])
+    gaps = []
+    for k, t in enumerate(mag["timestamp"]):
+        roll, pitch, yaw = euler_from_quat(q[min(np.searchsorted(att["timestamp"], t), len(q) - 1)])
+        field = np.array([mag[f"magnetometer_ga[{j}]"][k] for j in range(3)])
+        gaps.append((yaw_from_magnetometer(field, roll, pitch, decl) - yaw + np.pi) % (2 * np.pi) - np.pi)
+    return float(np.degrees(np.sqrt(np.mean(np.square(gaps)))))
+
+
+def gps_gap(imported: Path) -> float | None:
+    """RMS horizontal distance (m) between the log's own GPS fixes and its EKF's position at their
+    valid times, the offset at the first fix removed: how closely the EKF itself follows GPS."""
+    from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+
+    fixes, ref = [], []
+    for _, m in read_tlog(imported):
+        kind = m.get_type()
+        if kind == "GPS_RAW_INT" and m.fix_type >= 3:
+            fixes.append((m.time_usec / 1e6, m.lat / 1e7, m.lon / 1e7, m.alt_ellipsoid / 1000))
+        elif kind == "LOCAL_POSITION_NED" and m.get_srcComponent() == 1:
+            ref.append((m.time_boot_ms / 1e3, m.x, m.y))
+    if len(fixes) < 2 or len(ref) < 2:
+        return None
+    fixes, ref = np.array(fixes), np.array(ref)
+    fixes = fixes[(fixes[:, 0] >= ref[0, 0]) & (fixes[:, 0] <= ref[-1, 0])]
+    if len(fixes) < 2:
+        return None
+    origin = GeoOrigin(*fixes[0, 1:4])
+    ne = np.array([geodetic_to_ned(origin, *f[1:4])[:2] for f in fixes])
+    d = ne - np.column_stack([np.interp(fixes[:, 0], ref[:, 0], ref[:, k]) for k in (1, 2)])
+    d -= d[0]
+    return float(np.sqrt(np.mean(np.sum(d ** 2, axis=1))))
+
+
 def score(config, src: Path, work: Path) -> dict:
     """Import, replay with each model, compare: one dict per log."""
     row: dict = {"log": src.name, "models": {}}
@@ -118,6 +169,8 @@ def score(config, src: Path, work: Path) -> dict:
         row["models"][model] = {**{k: table[k][0] for k in QUANTITIES}, "max horizontal": table[QUANTITIES[0]][1],
                                 "resets": counter, "reset texts": texts, "warnings": warnings}
     row["yardstick"] = yardstick(src)
+    row["mag gap"] = magnetometer_heading_gap(src)
+    row["gps gap"] = gps_gap(imported)
     return row
 
 
@@ -134,6 +187,11 @@ def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
     lines += [f"Noise preset: `{preset}` (the config's; not tuned on these logs). RMS over the common span, "
               "position offset at the first common time removed, attitude in the IMU frame. "
               "`resets`: our ODOMETRY reset_counter at the end.", "",
+              "Yardsticks: ArduPilot's DCM (AHR2) against its EKF3; and how far each log's EKF is from the log's "
+              "own sensors: its GPS fixes (horizontal, offset removed) and, for PX4, its tilt-compensated "
+              "magnetometer heading with EKF2's own declination. A filter fed only those sensors cannot be "
+              "expected nearer to that EKF than they are (EKF2 on sample_log_small carried its yaw and position "
+              "from before the log started).", "",
               "| log | IMU Hz | model | horizontal m | (max) | down m | velocity m/s | roll/pitch ° | yaw ° | resets "
               "| targets (bias) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     notes = []
@@ -154,6 +212,11 @@ def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
         if y:
             lines.append(f"| {row['log']} | | autopilot's 2nd estimate (DCM) | | | | | {y['roll/pitch deg']:.2f} | "
                          f"{y['yaw deg']:.2f} | | yardstick |")
+        if row.get("gps gap") is not None or row.get("mag gap") is not None:
+            g, m = row.get("gps gap"), row.get("mag gap")
+            lines.append(f"| {row['log']} | | the log's own GPS and magnetometer heading | "
+                         f"{'' if g is None else f'{g:.2f}'} | | | | | {'' if m is None else f'{m:.2f}'} | | "
+                         "yardstick: how far its EKF is from its own sensors |")
         for w in row.get("warnings", []):
             notes.append(f"- {row['log']}: warning from the importer: {w}")
         for model, v in row["models"].items():
