@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import math
 import operator
-from dataclasses import dataclass
 
 import numpy as np
 
 from mavnav.estimator import kalman
 from mavnav.estimator.fusion_plan import FusionPlan, make_plan
-from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consistent_track
+from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consistent_track, reset_to_track
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
+from mavnav.estimator.options import EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, with_changes
 from mavnav.estimator.predict import Propagator, process_noise_diag
 from mavnav.estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
@@ -40,38 +40,13 @@ POS_VAR_LIMIT_M2 = 1.0e10     # covariance blow-up thresholds that trigger a res
 VEL_VAR_LIMIT = 1.0e6
 QUAT_NORM_TOLERANCE = 0.1
 
-
-@dataclass(frozen=True, slots=True)
-class EkfOptions:
-    """Structural choices, fixed for the life of a filter (not live parameters)."""
-
-    model: str = "bias"
-    gate: bool = True
-    update_attitude: bool = True
-    sonar_tilt_correct: bool | None = None   # None: True for model bias, False for thesis
-    sonar_min_m: float = 0.20
-    sonar_max_m: float = 7.65
-    max_dt_s: float = 0.1
-
-
-@dataclass(frozen=True, slots=True)
-class InitialSigmas:
-    """1-σ uncertainty of the initial state."""
-
-    pos_m: float = 3.0
-    pos_down_m: float | None = None     # None: pos_m (e.g. set from the sonar when it gave the height)
-    vel_m_s: float = 0.5
-    roll_pitch_rad: float = 0.05
-    yaw_rad: float = 0.3
-    gyro_bias_rad_s: float = 0.01
-    accel_bias_m_s2: float = 0.1
-    quat_norm: float = 1e-3   # small variance along q itself keeps P strictly positive definite
+DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe as defaults
 
 
 class Ekf:
     """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states)."""
 
-    def __init__(self, options: EkfOptions = EkfOptions(), params: FilterParams = FilterParams()) -> None:
+    def __init__(self, options: EkfOptions = DEFAULT_OPTIONS, params: FilterParams = FilterParams()) -> None:
         if options.model not in LAYOUTS:
             raise ValueError(f"unknown model {options.model!r}; expected one of {sorted(LAYOUTS)}")
         self.options = options
@@ -101,7 +76,7 @@ class Ekf:
         self._frozen_kinematic = None if options.update_attitude else QUAT   # thesis §4.4.1 option
 
     # -- set-up --------------------------------------------------------------------------------
-    def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = InitialSigmas(),
+    def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = DEFAULT_SIGMAS,
                    gyro_bias=(0.0, 0.0, 0.0), accel_bias=(0.0, 0.0, 0.0)) -> None:
         """Start the filter at a known state (after alignment)."""
         x = np.zeros(self.layout.size)
@@ -381,21 +356,8 @@ class Ekf:
     def _reset_to_gps(self, pos_ned: np.ndarray, vel_ned: np.ndarray, vel_var: np.ndarray, r_diag: list[float],
                       t_us: int) -> None:
         """Position (and velocity, if the fit knows it better) to the consistent GPS track."""
-        x, P = self.x.copy(), self.P.copy()
-        jump_p = float(np.linalg.norm(pos_ned - x[POS]))
-        x[POS] = pos_ned
-        P[POS, :] = 0.0
-        P[:, POS] = 0.0
-        P[POS, POS] = np.diag(r_diag)
-        jump_v = 0.0
-        if float(np.sum(vel_var)) < float(np.trace(P[VEL, VEL])):
-            jump_v = float(np.linalg.norm(vel_ned - x[VEL]))
-            x[VEL] = vel_ned
-            P[VEL, :] = 0.0
-            P[:, VEL] = 0.0
-            P[VEL, VEL] = np.diag(vel_var)
-        else:
-            P[VEL, VEL] += np.eye(3) * self._sigmas.vel_m_s ** 2
+        x, P, jump_p, jump_v = reset_to_track(self.x, self.P, pos_ned, vel_ned, vel_var, r_diag,
+                                              self._sigmas.vel_m_s)
         self.x, self.P = x, P
         self.reset_counter += 1
         self.last_reset_reason = (f"GPS gate timeout: position reset to consistent GPS fixes by {jump_p:.1f} m, "

@@ -62,3 +62,30 @@ def consistent_track(fixes: list[tuple[int, np.ndarray, list[float]]]):
     if not (np.hypot(miss[:, 0], miss[:, 1]) <= limit[:, 0]).all() or not (np.abs(miss[:, 2]) <= limit[:, 2]).all():
         return None
     return pos, vel, r.mean(axis=0) / spread
+
+
+def reset_to_track(x: np.ndarray, P: np.ndarray, pos_ned: np.ndarray, vel_ned: np.ndarray, vel_var: np.ndarray,
+                   r_diag: list[float], vel_sigma_m_s: float):
+    """``(x, P, position jump m, velocity jump m/s)`` after a reset to a consistent track (fresh arrays).
+
+    Position takes the track's with the fixes' R and no correlations; velocity takes the track's
+    (variance ``vel_var``) only when that is smaller than the filter's own, else keeps its value
+    with ``vel_sigma_m_s``² added.
+    """
+    x, P = x.copy(), P.copy()
+    pos, vel = slice(0, 3), slice(3, 6)
+    jump_p = float(np.linalg.norm(pos_ned - x[pos]))
+    x[pos] = pos_ned
+    P[pos, :] = 0.0
+    P[:, pos] = 0.0
+    P[pos, pos] = np.diag(r_diag)
+    jump_v = 0.0
+    if float(np.sum(vel_var)) < float(np.trace(P[vel, vel])):
+        jump_v = float(np.linalg.norm(vel_ned - x[vel]))
+        x[vel] = vel_ned
+        P[vel, :] = 0.0
+        P[:, vel] = 0.0
+        P[vel, vel] = np.diag(vel_var)
+    else:
+        P[vel, vel] += np.eye(3) * vel_sigma_m_s ** 2
+    return x, P, jump_p, jump_v

@@ -1,0 +1,32 @@
+"""The filter's structural options and initial uncertainty (fixed for a filter's life, not live parameters)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class EkfOptions:
+    """Structural choices, fixed for the life of a filter (not live parameters)."""
+
+    model: str = "bias"
+    gate: bool = True
+    update_attitude: bool = True
+    sonar_tilt_correct: bool | None = None   # None: True for model bias, False for thesis
+    sonar_min_m: float = 0.20
+    sonar_max_m: float = 7.65
+    max_dt_s: float = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class InitialSigmas:
+    """1-σ uncertainty of the initial state."""
+
+    pos_m: float = 3.0
+    pos_down_m: float | None = None     # None: pos_m (e.g. set from the sonar when it gave the height)
+    vel_m_s: float = 0.5
+    roll_pitch_rad: float = 0.05
+    yaw_rad: float = 0.3
+    gyro_bias_rad_s: float = 0.01
+    accel_bias_m_s2: float = 0.1
+    quat_norm: float = 1e-3   # small variance along q itself keeps P strictly positive definite
