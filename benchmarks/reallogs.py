@@ -240,7 +240,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         rows = [score(config, src, Path(tmp)) for src in logs()]
     command = "python benchmarks/reallogs.py" + (f" --preset {args.preset}" if args.preset else "") + \
-        (f" --out {args.out.relative_to(REPO) if args.out.is_absolute() else args.out}" if args.out else "")
+        (f" --out {args.out.resolve().relative_to(REPO) if args.out.resolve().is_relative_to(REPO) else args.out}"
+         if args.out else "")
     return emit(markdown(rows, command, config.estimator.preset), args.out)
 
 

@@ -372,6 +372,7 @@ class Ekf:
         barometer held the height); ``reset_counter`` increments so the autopilot sees the jump.
         """
         x, P = self.x.copy(), self.P.copy()
+        jump_m = abs(pos_down_m - float(x[2]))
         x[2] = pos_down_m
         P[2, :] = 0.0
         P[:, 2] = 0.0
@@ -379,6 +380,7 @@ class Ekf:
         self.x, self.P = x, P
         self.reset_counter += 1
         self.last_reset_reason = reason
+        self.last_reset = ResetRecord(0, reason, jump_m, 0.0)
         self._last_good_x = x.copy()
 
     # -- outputs -------------------------------------------------------------------------------
