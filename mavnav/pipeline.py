@@ -268,7 +268,9 @@ class Pipeline:
         recent = self._align[-need:]
         accel = np.mean([s.accel_m_s2 for s in recent], axis=0)
         mag = np.mean([s.mag_gauss for s in recent], axis=0)
-        pressure = float(np.mean([s.pressure_pa for s in recent]))
+        # an imported log carries 0 Pa until its first barometer reading: no pressure, not a reading
+        pressures = [s.pressure_pa for s in recent if s.pressure_pa > 0]
+        pressure = float(np.mean(pressures)) if pressures else 0.0
         # the median of the sonar readings during alignment: one spike must not set the ground
         recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
         height = float(np.median(recent)) if recent else 0.0
@@ -324,7 +326,7 @@ class Pipeline:
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
             self._report(ekf.fuse_mag(np.array(sample.mag_gauss), self.options.declination_rad, t))
-        if t >= self._next_baro_us and self._ref_pressure_pa:
+        if t >= self._next_baro_us and self._ref_pressure_pa and sample.pressure_pa > 0:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
             self._on_baro(sample.pressure_pa, t)
 

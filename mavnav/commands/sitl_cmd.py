@@ -35,6 +35,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", default="", metavar="FILE.tlog", help="record sensors, outputs and truth")
 
 
+def scenario_errors(config, scenario: str, seed: int, duration_s: float = 0.0) -> dict[str, tuple[float, float]]:
+    """One scenario as fast as the CPU allows (fake autopilot, no ground station, no status line):
+    its error table versus truth. The SITL entry point of ``mavnav batch sitl``."""
+    from mavnav.sitl.runner import SitlOptions, SitlRun
+
+    sim = SitlRun(config, SitlOptions(scenario, duration_s, 0.0, seed, gcs="", status=False, keep_messages=False))
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
 def run(args: argparse.Namespace) -> int:
     from mavnav.bridge.codec import SigningError
     from mavnav.bridge.links import LinkError

@@ -85,15 +85,18 @@ class ReplayResult:
     gps: int = 0
     ranges: int = 0
     outputs: int = 0
+    resets: int = 0             # the filter's reset_counter at the end
+    imu_rate_hz: float = 0.0    # the IMU rate the estimator ran at (the log's own, for an imported log)
 
 
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
-           changes: dict[str, float] | None = None, params_file: Path | None = None):
+           changes: dict[str, float] | None = None, params_file: Path | None = None, on_status=None):
     """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.
 
     ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET, applied after the
     parameter file ``params_file`` (read, never written). Without it the replay depends only on its
     inputs, the config and ``changes``: the live parameter file of ``mavnav run``/``sitl`` is never read.
+    ``on_status`` is called with every fusion's status record (after the bridge has seen it).
     """
     clock = SteppedClock(0)
     rate = imu_rate_hz(src)
@@ -107,10 +110,18 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
         bridge.pipeline.options.declination_rad = declination
     if changes:
         bridge.apply_params(changes)
+    if on_status is not None:
+        to_bridge = bridge.pipeline.on_status
+
+        def both(status) -> None:
+            to_bridge(status)
+            on_status(status)
+
+        bridge.pipeline.on_status = both
     ours = config.mavlink.component_id
     writer = TlogWriter(dst)
     bridge.sinks.append(lambda frame: writer.write(clock.now_us(), frame))
-    result = ReplayResult()
+    result = ReplayResult(imu_rate_hz=config.imu.sample_rate_hz)
     tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
     raw_ranges = False        # a record holds the driver's readings (RAW_RANGE_ID): use only those
     for n, (stamp, msg) in enumerate(read_sensors(src, others=())):
@@ -141,6 +152,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
             sys.stderr.write(f"\rreplay: {result.imu} IMU samples, {result.gps} fixes")
     writer.close()
     result.outputs = writer.frames
+    result.resets = bridge.ekf.reset_counter
     if progress:
         sys.stderr.write("\n")
     return result
