@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str | None, str]] = {
     "replay": ("replay_cmd", "run the estimator over a recorded .tlog"),
     "import": ("import_cmd", "convert a PX4 ULog, ArduPilot .bin or NMEA capture into a .tlog"),
     "batch": ("batch_cmd", "many replays or SITL seeds in parallel (local pool or Dask), one table"),
+    "tune": ("tune_cmd", "fit noise parameters to logs (innovation likelihood) and write a preset"),
     "compare": ("compare_cmd", "compare our estimate with a reference or truth"),
     "allan": ("allan_cmd", "Allan deviation of recorded IMU data, and a noise preset from it"),
     "plot": ("plot_cmd", "the thesis's figure set from a .tlog"),

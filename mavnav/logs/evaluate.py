@@ -42,6 +42,7 @@ class ReplayJob:
     preset: str | None = None
     changes: tuple[tuple[str, float], ...] = ()
     reference_component: int = 1
+    gate: bool | None = None       # None: the config's estimator.gate
 
 
 @dataclass
@@ -93,20 +94,22 @@ class ReplayOutcome:
                    d["by_sensor"], d["resets"], d["imu_rate_hz"])
 
 
-def config_with(path: str, model: str | None = None, preset: str | None = None):
-    """The config file at ``path`` with the model and preset overridden where given."""
+def config_with(path: str, model: str | None = None, preset: str | None = None, gate: bool | None = None):
+    """The config file at ``path`` with the model, preset and gate overridden where given."""
     config = load_config(path)
     estimator = config.estimator
     if model:
         estimator = replace(estimator, model=model)
     if preset:
         estimator = replace(estimator, preset=preset)
+    if gate is not None:
+        estimator = replace(estimator, gate=gate)
     return replace(config, estimator=estimator)
 
 
 def run_replay_job(job: ReplayJob) -> ReplayOutcome:
     """Replay ``job.log`` and score it; raises OSError/ValueError/ConfigError/ParamError as replay does."""
-    config = config_with(job.config, job.model, job.preset)
+    config = config_with(job.config, job.model, job.preset, job.gate)
     score = InnovationScore()
     with tempfile.TemporaryDirectory(prefix="mavnav-eval-") as tmp:
         out = Path(tmp) / "replayed.tlog"

@@ -1,0 +1,98 @@
+"""Tuning on the shared real logs, each preset tested on the logs it did not see.
+
+Imports ../shared/data's ArduPilot and PX4 logs, runs ``mavnav tune`` on the ArduPilot flight
+(holdout: the PX4 logs) and on the PX4 hop (holdout: the ArduPilot flight and the other PX4 log),
+writes the two presets into config/noise/ and the tables, with wall-clock times, to
+benchmarks/tune.md. A third run times the 8-parameter fit (per-axis IMU noise) on the ArduPilot log.
+
+    python benchmarks/tune_reallogs.py [--workers 2] [--max-points 400] [--out benchmarks/tune.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(ROOT))
+from report import emit, header  # noqa: E402
+
+from mavnav.cli import main as mavnav  # noqa: E402
+from mavnav.logs.importers import import_log  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "data"
+LOGS = {"ap": "ardupilot/uob-2023-07-06_10-12-18.bin", "px4": "px4/sample_log_small.ulg",
+        "px4esc": "px4/esc_status_log.ulg"}
+PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_MAG_*"
+# ArduPilot floors its GPS R at EK3_POSNE_M_NSE (0.5 m): fixes agree to cm with each other while
+# their error wanders by metres, and a white-noise fit would believe the cm (README, "Tuning")
+FLOOR = "EKF_GPS_XY_SIG=0.5:,EKF_GPS_Z_SIG=0.5:"
+RUNS = (  # (title, training, holdout, preset written, extra arguments)
+    ("ArduPilot flight → PX4 logs", ["ap"], ["px4", "px4esc"], "tuned-arducopter", ["--bounds", FLOOR]),
+    ("PX4 hop → ArduPilot flight and PX4 flight", ["px4"], ["ap", "px4esc"], "tuned-px4", ["--bounds", FLOOR]),
+    ("ArduPilot flight, 8 parameters (per axis), timing", ["ap"], [], "",
+     ["--params", "EKF_ACC_*,EKF_GYR_*,EKF_GPS_V_SIG,EKF_MAG_SIG", "--per-axis"]),
+)
+
+
+def tune(paths: dict[str, Path], run, workers: int, max_points: int, tmp: Path) -> tuple[str, float, list[str]]:
+    title, train, holdout, preset, extra = run
+    out = ROOT / "config" / "noise" / f"{preset}.toml" if preset else tmp / "timing.toml"
+    args = ["tune", *(str(paths[k]) for k in train), *(a for k in holdout for a in ("--holdout", str(paths[k]))),
+            "--workers", str(workers), "--max-points", str(max_points), "-o", str(out),
+            "--cache", str(tmp / f"{preset or 'timing'}.jsonl")]
+    if "--params" not in extra:
+        args += ["--params", PARAMS]
+    args += extra
+    text = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(text):
+        code = mavnav(args)
+    wall = time.perf_counter() - t0
+    if code:
+        raise SystemExit(f"{title}: mavnav tune failed")
+    shown = " ".join(a if not a.startswith("/") else Path(a).name for a in args)
+    return text.getvalue().split("\nwrote ")[0], wall, [f"mavnav {shown}"]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--max-points", type=int, default=400)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    if not DATA.is_dir():
+        print(f"error: {DATA} is absent", file=sys.stderr)
+        return 1
+    lines = header("Tuning on the shared real logs (`mavnav tune`)",
+                   f"python benchmarks/tune_reallogs.py --workers {args.workers} --max-points {args.max_points}")
+    lines += [
+        "Each preset is fitted on its training log(s) by maximising the innovation log-likelihood "
+        "(README, \"Tuning from flight logs\") and scored on every log, its holdouts included, against that log's "
+        "reference (the autopilot's own EKF, `mavnav compare --align start`), before (default preset "
+        "`allan-density`) → after (tuned). Logs imported with `mavnav import`; the PX4 esc log's IMU is "
+        "logged at 8.6 Hz, too slow to propagate in flight (../shared/data/README.md): it is a holdout for "
+        "honesty, not a fair test.", ""]
+    with tempfile.TemporaryDirectory(prefix="mavnav-tune-") as tmp_name:
+        tmp = Path(tmp_name)
+        paths = {}
+        for key, rel in LOGS.items():
+            paths[key] = tmp / f"{key}.tlog"
+            import_log(DATA / rel, paths[key])
+        for run in RUNS:
+            report, wall, command = tune(paths, run, args.workers, args.max_points, tmp)
+            lines += [f"## {run[0]}", "", f"`{command[0]}`  ", f"Wall clock: {wall / 60:.1f} min "
+                      f"({args.workers} workers)" + (f"; preset `config/noise/{run[3]}.toml`" if run[3] else ""),
+                      "", report, ""]
+            print(f"{run[0]}: {wall / 60:.1f} min", file=sys.stderr)
+    return emit(lines, args.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

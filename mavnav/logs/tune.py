@@ -1,0 +1,356 @@
+"""Fit noise parameters to flight logs: maximise the filter's innovation likelihood.
+
+The objective is the mean negative log-likelihood per scalar innovation over the training logs
+(:mod:`mavnav.logs.evaluate`): for a Kalman filter the innovations are the data's prediction
+errors, independent and N(0, S) when Q and R are right, so their likelihood is the likelihood of
+the data under the noise model (the prediction-error method). Too small a σ shows as innovations
+large for their S, too large a σ as a large ln S. Gated innovations are scored too, so rejecting
+data never improves the score. Only the values being fitted change; the rest stay the preset's.
+
+The gate is off while fitting (``fit_gate``): with it, a poor Q makes the filter reject GPS,
+time out and reset, and the objective jumps by orders of magnitude between neighbouring points
+(seen on the ArduPilot log: 7.7 and 34.5 for GPS σ 5 % apart); without it the objective is the
+smooth likelihood of the linear-Gaussian filter. The gate is a guard against outliers, and the
+logs' errors before and after are those of the filter as it runs, gate on.
+
+Search space: ln of each parameter, inside the schema's bounds (estimator/params.py) or narrower
+ones (``--bounds``). IMU noise (``EKF_ACC_*``, ``EKF_GYR_*``) is fitted as a noise density
+N = σ/√f_s, one value for logs of different IMU rates (an imported ArduPilot log replays at
+25 Hz, PX4 at 200 Hz), each log getting σ = N·√f at its own rate. Methods (scipy.optimize):
+
+- ``lbfgs`` (default): L-BFGS-B with forward-difference gradients of step ``step`` in ln σ
+  (2 %); the n + 1 points of each gradient are replayed together, in parallel on the engine.
+- ``powell``, ``nelder-mead``: derivative-free, one point at a time (each point's logs in parallel).
+
+Every replay goes through the cache (:mod:`mavnav.logs.eval_cache`): a stopped run resumes.
+The best point seen is kept, whatever the method reports; ``max_points`` bounds the search.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from mavnav.bridge.param_store import load_values
+from mavnav.config import load_preset, preset_path, resolve_path
+from mavnav.drivers.clock import MonotonicClock
+from mavnav.estimator.params import (
+    FilterParams,
+    ParamError,
+    ParamSpec,
+    get_value,
+    param_schema,
+    spec_by_name,
+    with_changes,
+)
+from mavnav.logs.eval_cache import EvalCache, file_digest, point_key
+from mavnav.logs.evaluate import ReplayJob, ReplayOutcome, config_with, run_replay_job
+
+DENSITY_FIELDS = ("accel_sigma_m_s2", "gyro_sigma_rad_s")
+DEFAULT_PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_MAG_*"
+METHODS = ("lbfgs", "powell", "nelder-mead")
+
+
+def select_params(patterns: str) -> list[ParamSpec]:
+    """Schema parameters matching comma-separated shell patterns (``EKF_ACC_*``), schema order.
+
+    :class:`ParamError` for a pattern that matches nothing, or a parameter that is not a positive
+    noise value (the gate can be 0: it has no log scale).
+    """
+    schema = param_schema()
+    chosen: set[str] = set()
+    for pattern in (p.strip().upper() for p in patterns.split(",") if p.strip()):
+        matched = [s.name for s in schema if fnmatch.fnmatchcase(s.name, pattern)]
+        if not matched:
+            raise ParamError(f"--params {pattern}: matches no parameter (`mavnav params` lists them)")
+        chosen.update(matched)
+    specs = [s for s in schema if s.name in chosen]
+    for s in specs:
+        if s.min <= 0:
+            raise ParamError(f"--params {s.name}: can be 0 ({s.doc}), not a noise value to fit on a log scale")
+    if not specs:
+        raise ParamError("--params: no parameter given")
+    return specs
+
+
+def parse_limits(text: str) -> dict[str, tuple[float, float]]:
+    """``"EKF_GPS_XY_SIG=0.1:10,EKF_GPS_V_SIG=0.05:"`` → {name: (lo, hi)} inside the schema's bounds
+    (an empty side keeps the schema's); :class:`ParamError` names what is wrong."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        name, sep, span = item.partition("=")
+        lo_text, colon, hi_text = span.partition(":")
+        if not sep or not colon:
+            raise ParamError(f"--bounds {item}: expected NAME=LO:HI (a side may be empty)")
+        spec = spec_by_name(name.strip().upper())
+        try:
+            lo = float(lo_text) if lo_text.strip() else spec.min
+            hi = float(hi_text) if hi_text.strip() else spec.max
+        except ValueError:
+            raise ParamError(f"--bounds {item}: LO and HI must be numbers") from None
+        if not spec.min <= lo < hi <= spec.max or lo <= 0:
+            raise ParamError(f"--bounds {item}: expected {max(spec.min, 0):g} < LO < HI <= {spec.max:g} {spec.unit}")
+        out[spec.name] = (lo, hi)
+    return out
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One fitted number: a parameter, or the x/y/z axes of one IMU noise sharing one value."""
+
+    label: str
+    specs: tuple[ParamSpec, ...]
+    density: bool           # IMU noise: the variable is N = σ/√f_s
+
+
+def variables(specs: list[ParamSpec], per_axis: bool = False) -> list[Variable]:
+    """The fitted variables. IMU noise axes share one value unless ``per_axis``: PX4
+    (``EKF2_ACC_NOISE``, ``EKF2_GYR_NOISE``) and ArduPilot (``EK3_ACC_P_NSE``, ``EK3_GYRO_P_NSE``)
+    tune one accelerometer and one gyro noise, and one log rarely tells the axes apart."""
+    out: list[Variable] = []
+    for s in specs:
+        density = s.field in DENSITY_FIELDS
+        if density and not per_axis:
+            group = [v for v in out if v.specs[0].field == s.field]
+            if group:
+                out[out.index(group[0])] = replace(group[0], specs=group[0].specs + (s,))
+                continue
+        out.append(Variable(s.name, (s,), density))
+    return [replace(v, label=_label(v)) for v in out]
+
+
+def _label(v: Variable) -> str:
+    if len(v.specs) == 1:
+        return v.specs[0].name
+    axes = "".join(s.name.split("_")[2] for s in v.specs)       # EKF_ACC_X_SIG → X
+    return v.specs[0].name.replace(f"_{v.specs[0].name.split('_')[2]}_", f"_{'/'.join(axes)}_")
+
+
+@dataclass
+class LogRun:
+    """A log in the tuning: its digest, its IMU rate, and its outcome before and after."""
+
+    path: str
+    holdout: bool
+    digest: str = ""
+    rate_hz: float = 0.0
+    before: ReplayOutcome | None = None
+    after: ReplayOutcome | None = None
+
+
+@dataclass
+class TuneResult:
+    specs: list[ParamSpec]
+    before: dict[str, float]         # name → value: density (unit/√Hz) for IMU noise, else σ
+    after: dict[str, float]
+    objective_before: float
+    objective_after: float
+    logs: list[LogRun]
+    params_after: FilterParams       # at the first training log's IMU rate
+    rate_hz: float                   # that rate
+    points: int = 0                  # points the optimiser asked for
+    replays: int = 0                 # replays run (the rest came from the cache)
+    cached: int = 0
+    elapsed_s: float = 0.0
+    message: str = ""
+
+
+class _Budget(Exception):
+    """The point budget is spent: stop the optimiser, keep the best point."""
+
+
+@dataclass
+class Tuner:
+    """The objective over the training logs, its cache and its engine."""
+
+    logs: list[str]
+    holdout: list[str]
+    config: str
+    model: str | None = None
+    preset: str | None = None
+    patterns: str = DEFAULT_PARAMS
+    engine: object = None
+    cache: EvalCache = field(default_factory=lambda: EvalCache(None))
+    progress: object = None
+    max_points: int = 400
+    step: float = 0.02
+    per_axis: bool = False
+    fit_gate: bool | None = False     # the gate while fitting: off (see the module's doc), None: the config's
+    limits: dict = field(default_factory=dict)   # name → (lo, hi), narrower than the schema (parse_limits)
+    runs: list[LogRun] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.specs = select_params(self.patterns)
+        unknown = set(self.limits) - {s.name for s in self.specs}
+        if unknown:
+            raise ParamError(f"--bounds {', '.join(sorted(unknown))}: not among the fitted --params")
+        self.variables = variables(self.specs, self.per_axis)
+        cfg = config_with(self.config, self.model, self.preset)
+        self.model, self.preset = cfg.estimator.model, cfg.estimator.preset
+        self._settings = "|".join([file_digest(self.config), file_digest(preset_path(cfg)),
+                                   file_digest(resolve_path(cfg, cfg.mavlink.params_file)), self.model,
+                                   _version()])
+        self._preset_file = preset_path(cfg)
+        self._stored = {k: v for k, v in load_values(resolve_path(cfg, cfg.mavlink.params_file)).items()
+                        if k.startswith("EKF_")}
+        self.runs = [LogRun(p, False, file_digest(p)) for p in self.logs] + \
+                    [LogRun(p, True, file_digest(p)) for p in self.holdout]
+        self.points = self.replays = self.cached = 0
+        self.best: tuple[float, np.ndarray] | None = None
+        self._last = None
+
+    # -- values ----------------------------------------------------------------------------------
+    def base_params(self, rate_hz: float) -> FilterParams:
+        """The preset (and params file) as the replay loads them at ``rate_hz``."""
+        return with_changes(load_preset(self._preset_file, rate_hz), self._stored)
+
+    def values_of(self, params: FilterParams, rate_hz: float) -> dict[str, float]:
+        """Each fitted parameter of ``params`` by name: a density for IMU noise, σ otherwise."""
+        return {s.name: get_value(params, s) / (math.sqrt(rate_hz) if v.density else 1.0)
+                for v in self.variables for s in v.specs}
+
+    def start(self, values: dict[str, float]) -> list[float]:
+        """ln of each variable at ``values`` (tied axes: the geometric mean)."""
+        return [float(np.mean([math.log(values[s.name]) for s in v.specs])) for v in self.variables]
+
+    def changes_for(self, values: dict[str, float], rate_hz: float) -> tuple[tuple[str, float], ...]:
+        """Parameter changes (MAVLink names, per-sample σ at ``rate_hz``) for one log."""
+        # clipped: exp(ln(min)) can land an ulp outside the schema's bounds
+        return tuple((s.name, min(max(values[s.name] * (math.sqrt(rate_hz) if v.density else 1.0), s.min), s.max))
+                     for v in self.variables for s in v.specs)
+
+    def bounds(self) -> list[tuple[float, float]]:
+        """ln-bounds of every variable, valid for all its parameters at every log's IMU rate."""
+        rates = [r.rate_hz for r in self.runs if not r.holdout]
+        out = []
+        for v in self.variables:
+            scale = [1.0 / math.sqrt(f) for f in rates] if v.density else [1.0]
+            lo = max(self.limits.get(s.name, (s.min, s.max))[0] * k for s in v.specs for k in scale)
+            hi = min(self.limits.get(s.name, (s.min, s.max))[1] * k for s in v.specs for k in scale)
+            out.append((math.log(lo), math.log(hi)))
+        return out
+
+    def values_at(self, theta: np.ndarray) -> dict[str, float]:
+        return {s.name: float(math.exp(t)) for v, t in zip(self.variables, theta, strict=True) for s in v.specs}
+
+    # -- evaluation ------------------------------------------------------------------------------
+    def replay_all(self, requests: list[tuple[LogRun, tuple]], gate: bool | None = None) -> list[ReplayOutcome]:
+        """Outcomes of (log, changes) pairs: from the cache, else replayed on the engine.
+
+        ``gate``: None runs the config's innovation gate, False turns it off (the fit)."""
+        settings = f"{self._settings}|gate={gate}"
+        keys = [point_key(run.digest, settings, changes) for run, changes in requests]
+        outcomes = [self.cache.get(k) for k in keys]
+        missing = [i for i, o in enumerate(outcomes) if o is None]
+        self.cached += len(requests) - len(missing)
+        if self.progress is not None and len(requests) > len(missing):
+            self.progress.advance(len(requests) - len(missing))
+        jobs = [ReplayJob(requests[i][0].path, self.config, self.model, self.preset, requests[i][1], gate=gate)
+                for i in missing]
+
+        def done(j, job, outcome):
+            i = missing[j]
+            self.cache.put(keys[i], outcome, {"log": job.log, "changes": dict(job.changes)})
+            self.replays += 1
+            if self.progress is not None:
+                self.progress.advance(note=self._note())
+
+        for j, outcome in enumerate(self.engine.map(run_replay_job, jobs, on_done=done)):
+            outcomes[missing[j]] = outcome
+        return outcomes
+
+    def objective(self, thetas: list[np.ndarray]) -> list[float]:
+        """Mean negative log-likelihood per innovation over the training logs, for each point."""
+        if self.points + len(thetas) > self.max_points:
+            raise _Budget
+        train = [r for r in self.runs if not r.holdout]
+        requests = [(run, self.changes_for(self.values_at(t), run.rate_hz)) for t in thetas for run in train]
+        outcomes = self.replay_all(requests, self.fit_gate)
+        values = []
+        for k, theta in enumerate(thetas):
+            chunk = outcomes[k * len(train):(k + 1) * len(train)]
+            count = sum(o.innovations for o in chunk)
+            f = sum(o.nll for o in chunk) / count if count else math.inf
+            values.append(f)
+            if math.isfinite(f) and (self.best is None or f < self.best[0]):
+                self.best = (f, np.array(theta, dtype=float))
+        self.points += len(thetas)
+        return values
+
+    def _note(self) -> str:
+        return f"best {self.best[0]:.4f}" if self.best else ""
+
+    # -- the search ------------------------------------------------------------------------------
+    def run(self, method: str = "lbfgs") -> TuneResult:
+        from scipy.optimize import minimize
+
+        if method not in METHODS:
+            raise ValueError(f"method {method!r}: expected one of {', '.join(METHODS)}")
+        clock = MonotonicClock()
+        t0 = clock.now_us()
+        # before: each log with the preset as it is (this also finds each log's IMU rate)
+        for run, outcome in zip(self.runs, self.replay_all([(r, ()) for r in self.runs]), strict=True):
+            run.before, run.rate_hz = outcome, outcome.imu_rate_hz
+        first = next(r for r in self.runs if not r.holdout)
+        before = self.values_of(self.base_params(first.rate_hz), first.rate_hz)
+        bounds = self.bounds()
+        x0 = np.clip(self.start(before), [lo for lo, _ in bounds], [hi for _, hi in bounds])
+        message = ""
+        try:
+            if method == "lbfgs":
+                # L-BFGS-B's first step is the whole gradient (a unit Hessian): scaled so that it is
+                # one unit of ln σ (a factor e), not a jump to the bounds
+                f0, g0 = self._value_and_gradient(x0)
+                scale = 1.0 / max(1e-9, float(np.linalg.norm(g0)))
+
+                def scaled(theta):
+                    f, g = self._value_and_gradient(theta)
+                    return f * scale, g * scale
+
+                r = minimize(scaled, x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                             options={"maxiter": 200, "ftol": 1e-9, "gtol": 1e-6})
+            else:
+                name = "Powell" if method == "powell" else "Nelder-Mead"
+                r = minimize(lambda t: self.objective([t])[0], x0, method=name, bounds=bounds,
+                             options={"xtol": 1e-2, "ftol": 1e-5, "maxfev": self.max_points})
+            message = str(r.message)
+        except _Budget:
+            message = f"stopped at the budget of {self.max_points} points"
+        f_best, theta = self.best
+        after = self.values_at(theta)
+        train = [r for r in self.runs if not r.holdout]
+        fitted = self.replay_all([(r, ()) for r in train], self.fit_gate)    # the preset as the fit sees it
+        objective_before = sum(o.nll for o in fitted) / max(1, sum(o.innovations for o in fitted))
+        outcomes = self.replay_all([(r, self.changes_for(after, r.rate_hz)) for r in self.runs])
+        for run, outcome in zip(self.runs, outcomes, strict=True):
+            run.after = outcome
+        params_after = with_changes(self.base_params(first.rate_hz), dict(self.changes_for(after, first.rate_hz)))
+        return TuneResult(self.specs, before, after, objective_before, f_best, self.runs, params_after,
+                          first.rate_hz, self.points, self.replays, self.cached, (clock.now_us() - t0) / 1e6, message)
+
+    def _value_and_gradient(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+        """f and its forward-difference gradient (step ``step`` in ln σ, backwards at an upper
+        bound), the n + 1 points replayed as one batch; the last answer is remembered, since
+        scipy asks for the starting point twice."""
+        key = np.asarray(theta, dtype=float).tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        points, spans = [np.array(theta, dtype=float)], []
+        for i, (_, hi) in enumerate(self.bounds()):
+            probe = np.array(theta, dtype=float)
+            probe[i] = theta[i] + self.step if theta[i] + self.step <= hi else theta[i] - self.step
+            points.append(probe)
+            spans.append(probe[i] - theta[i])
+        f = self.objective(points)
+        grad = np.array([(f[1 + i] - f[0]) / spans[i] for i in range(len(spans))])
+        self._last = (key, (f[0], grad))
+        return f[0], grad
+
+
+def _version() -> str:
+    from mavnav import __version__
+
+    return __version__

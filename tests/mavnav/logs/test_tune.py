@@ -1,0 +1,110 @@
+"""``mavnav tune`` on a short SITL record whose GPS velocity noise is known (0.1 m/s, sitl/sensors.py).
+
+The record starts from a preset that trusts GPS velocity 20× too little (σ = 2 m/s); the fit has to
+find it from the innovations alone, write a preset the loader reads back exactly, resume from its
+cache without replaying, and score a holdout log it did not fit.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from mavnav.cli import main
+from mavnav.config import load_config, load_preset
+from mavnav.logs.eval_cache import EvalCache
+from mavnav.logs.tune import Tuner, select_params, variables
+from mavnav.sitl.runner import SitlOptions, SitlRun
+from tests.mavnav.bridge.harness import config_copy
+
+PARAMS = "EKF_GPS_V_SIG,EKF_GPS_XY_SIG"
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("tune")
+    config_path = config_copy(tmp)
+    noise = config_path.parent / "noise"
+    text = (noise / "allan-density.toml").read_text().replace("gps_vel_sigma_m_s = 0.2", "gps_vel_sigma_m_s = 2.0")
+    (noise / "wrong-vel.toml").write_text(text)
+    config = load_config(config_path)
+    paths = []
+    for seed in (4, 5):
+        path = tmp / f"box-{seed}.tlog"
+        sim = SitlRun(config, SitlOptions("box", 10.0, 0.0, seed, gcs="", status=False, record=str(path)))
+        try:
+            sim.run()
+        finally:
+            sim.close()
+        paths.append(path)
+    return config_path, paths, tmp / "points.jsonl"     # one cache for the module: later tests reuse it
+
+
+def tune(config_path, train, holdout, out, capsys, cache, *extra):
+    args = ["tune", str(train), "--holdout", str(holdout), "--params", PARAMS, "--preset", "wrong-vel",
+            "--config", str(config_path), "--max-points", "24", "--workers", "2", "-o", str(out),
+            "--cache", str(cache), *extra]
+    assert main(args) == 0
+    return capsys.readouterr()
+
+
+def test_tune_finds_the_gps_velocity_noise_writes_a_preset_and_resumes(records, tmp_path, capsys):
+    config_path, (train, holdout), cache = records
+    out = tmp_path / "tuned.toml"
+    first = tune(config_path, train, holdout, out, capsys, cache)
+    report = first.out
+    row = re.search(r"\| EKF_GPS_V_SIG \| m/s \| ([\d.e+-]+) \| ([\d.e+-]+) \|", report)
+    assert row, report
+    before, after = float(row.group(1)), float(row.group(2))
+    assert before == 2.0 and 0.05 < after < 0.35, report         # the simulated receiver: 0.1 m/s
+    objective = re.search(r"training logs\): ([\d.-]+) → ([\d.-]+)", report)
+    assert float(objective.group(2)) < float(objective.group(1)) - 0.05
+    assert f"| {train.name} | training |" in report and f"| {holdout.name} | holdout |" in report
+
+    # the preset loads, and gives back the fitted value at the record's IMU rate
+    params = load_preset(out, 819.2)
+    assert params.gps_vel_sigma_m_s == pytest.approx(after, rel=1e-3)
+    assert params.accel_sigma_m_s2 == pytest.approx(load_preset(config_path.parent / "noise" / "wrong-vel.toml",
+                                                                819.2).accel_sigma_m_s2, rel=1e-12)
+    text = out.read_text()
+    assert "mavnav tune" in text and train.name in text
+
+    # the same command again: every point from the cache, the same preset
+    second = tune(config_path, train, holdout, out, capsys, cache)
+    assert re.search(r", 0 replays run, \d+ from the cache", second.out), second.out
+    assert out.read_text() == text
+
+
+def test_holdout_logs_do_not_steer_the_fit(records, tmp_path, capsys):
+    """With another holdout and the same cache, the search asks for exactly the same points: only
+    the new holdout's before/after replays run."""
+    config_path, (train, holdout), cache = records
+    other = tmp_path / "other.tlog"
+    data = holdout.read_bytes()
+    other.write_bytes(data[:len(data) * 4 // 5])     # another flight: the holdout cut at 80 %
+    a = tune(config_path, train, holdout, tmp_path / "a.toml", capsys, cache)
+    b = tune(config_path, train, other, tmp_path / "b.toml", capsys, cache)
+    assert re.search(r", 2 replays run, ", b.out), b.out
+    fitted = [re.search(r"\| EKF_GPS_V_SIG \| m/s \| [\d.e+-]+ \| ([\d.e+-]+) \|", r.out).group(1) for r in (a, b)]
+    assert fitted[0] == fitted[1]
+
+
+def test_parameter_patterns_and_tied_axes():
+    specs = select_params("EKF_ACC_*,ekf_gps_v_sig")
+    assert [s.name for s in specs] == ["EKF_GPS_V_SIG", "EKF_ACC_X_SIG", "EKF_ACC_Y_SIG", "EKF_ACC_Z_SIG"]
+    assert [v.label for v in variables(specs)] == ["EKF_GPS_V_SIG", "EKF_ACC_X/Y/Z_SIG"]
+    assert len(variables(specs, per_axis=True)) == 4
+    for bad, why in (("EKF_NOPE_*", "matches no parameter"), ("EKF_GATE_SIG", "can be 0")):
+        with pytest.raises(ValueError, match=why):
+            select_params(bad)
+
+
+def test_density_bounds_are_the_schema_bounds_at_the_log_rate(records):
+    config_path, (train, _), _ = records
+    tuner = Tuner([str(train)], [], str(config_path), patterns="EKF_ACC_*,EKF_GPS_XY_SIG", cache=EvalCache(None))
+    tuner.runs[0].rate_hz = 25.0                         # an imported ArduPilot log's IMU rate
+    (xy_lo, xy_hi), (acc_lo, acc_hi) = tuner.bounds()    # schema order: GPS first, then the tied accel
+    assert math.exp(xy_lo) == pytest.approx(0.01) and math.exp(xy_hi) == pytest.approx(100.0)
+    assert math.exp(acc_lo) * 5.0 == pytest.approx(1e-5) and math.exp(acc_hi) * 5.0 == pytest.approx(50.0)
