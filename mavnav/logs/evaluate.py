@@ -43,6 +43,7 @@ class ReplayJob:
     changes: tuple[tuple[str, float], ...] = ()
     reference_component: int = 1
     gate: bool | None = None       # None: the config's estimator.gate
+    errors: bool = True            # False: score only (ODOMETRY at 1 Hz, no errors; a third faster)
 
 
 @dataclass
@@ -110,11 +111,15 @@ def config_with(path: str, model: str | None = None, preset: str | None = None, 
 def run_replay_job(job: ReplayJob) -> ReplayOutcome:
     """Replay ``job.log`` and score it; raises OSError/ValueError/ConfigError/ParamError as replay does."""
     config = config_with(job.config, job.model, job.preset, job.gate)
+    if not job.errors:   # the outputs never feed back into the filter: the score is the same
+        config = replace(config, mavlink=replace(config.mavlink, odometry_rate_hz=1.0, attitude_rate_hz=0.0))
     score = InnovationScore()
     with tempfile.TemporaryDirectory(prefix="mavnav-eval-") as tmp:
         out = Path(tmp) / "replayed.tlog"
         result = replay(config, Path(job.log), out, changes=dict(job.changes), on_status=score.add)
         try:
+            if not job.errors:
+                raise ValueError("score only")
             est = estimate_track(out)
             ref = reference_track(Path(job.log), job.reference_component)
             table, _ = differences(est, ref, "start")

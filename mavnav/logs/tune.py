@@ -237,18 +237,21 @@ class Tuner:
         return {s.name: float(math.exp(t)) for v, t in zip(self.variables, theta, strict=True) for s in v.specs}
 
     # -- evaluation ------------------------------------------------------------------------------
-    def replay_all(self, requests: list[tuple[LogRun, tuple]], gate: bool | None = None) -> list[ReplayOutcome]:
+    def replay_all(self, requests: list[tuple[LogRun, tuple]], gate: bool | None = None,
+                   errors: bool = True) -> list[ReplayOutcome]:
         """Outcomes of (log, changes) pairs: from the cache, else replayed on the engine.
 
-        ``gate``: None runs the config's innovation gate, False turns it off (the fit)."""
-        settings = f"{self._settings}|gate={gate}"
+        ``gate``: None runs the config's innovation gate, False turns it off (the fit);
+        ``errors=False`` scores only (the fit does not need the errors against the reference)."""
+        settings = f"{self._settings}|gate={gate}|errors={errors}"
         keys = [point_key(run.digest, settings, changes) for run, changes in requests]
         outcomes = [self.cache.get(k) for k in keys]
         missing = [i for i, o in enumerate(outcomes) if o is None]
         self.cached += len(requests) - len(missing)
         if self.progress is not None and len(requests) > len(missing):
             self.progress.advance(len(requests) - len(missing))
-        jobs = [ReplayJob(requests[i][0].path, self.config, self.model, self.preset, requests[i][1], gate=gate)
+        jobs = [ReplayJob(requests[i][0].path, self.config, self.model, self.preset, requests[i][1], gate=gate,
+                          errors=errors)
                 for i in missing]
 
         def done(j, job, outcome):
@@ -268,7 +271,7 @@ class Tuner:
             raise _Budget
         train = [r for r in self.runs if not r.holdout]
         requests = [(run, self.changes_for(self.values_at(t), run.rate_hz)) for t in thetas for run in train]
-        outcomes = self.replay_all(requests, self.fit_gate)
+        outcomes = self.replay_all(requests, self.fit_gate, errors=False)
         values = []
         for k, theta in enumerate(thetas):
             chunk = outcomes[k * len(train):(k + 1) * len(train)]
@@ -322,7 +325,7 @@ class Tuner:
         f_best, theta = self.best
         after = self.values_at(theta)
         train = [r for r in self.runs if not r.holdout]
-        fitted = self.replay_all([(r, ()) for r in train], self.fit_gate)    # the preset as the fit sees it
+        fitted = self.replay_all([(r, ()) for r in train], self.fit_gate, errors=False)   # as the fit sees it
         objective_before = sum(o.nll for o in fitted) / max(1, sum(o.innovations for o in fitted))
         outcomes = self.replay_all([(r, self.changes_for(after, r.rate_hz)) for r in self.runs])
         for run, outcome in zip(self.runs, outcomes, strict=True):
