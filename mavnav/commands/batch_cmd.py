@@ -53,7 +53,7 @@ def listed(text: str) -> list[str]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from mavnav.cli import default_config_dir
+    from mavnav.cli import add_config_argument
 
     sub = parser.add_subparsers(dest="kind", metavar="KIND", required=True)
     rp = sub.add_parser("replay", help="replay logs (each with its reference) under models × presets")
@@ -64,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sp.add_argument("--seeds", type=seeds, default=[1], help="e.g. 1-20 (default 1)")
     sp.add_argument("--duration", type=float, default=0.0, help="simulated seconds (default: the scenario's)")
     for p in (rp, sp):
-        p.add_argument("--config", default=str(default_config_dir() / "sitl.toml"))
+        add_config_argument(p, "sitl.toml")
         p.add_argument("--model", type=listed, default=[None], help="comma-separated models (default: the config's)")
         p.add_argument("--preset", type=listed, default=[None], help="comma-separated presets (default: the config's)")
         p.add_argument("--workers", type=int, help="local processes (default: one per core)")

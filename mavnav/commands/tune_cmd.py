@@ -21,7 +21,7 @@ SHOWN_ERRORS = (("horiz RMS m", "horizontal position m"), ("down RMS m", "down p
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from mavnav.cli import default_config_dir
+    from mavnav.cli import add_config_argument
     from mavnav.logs.tune import DEFAULT_PARAMS, METHODS
 
     parser.add_argument("logs", type=Path, nargs="+", metavar="LOG.tlog", help="training logs (with a reference)")
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="PRESET.toml")
     parser.add_argument("--holdout", type=Path, action="append", default=[], metavar="LOG",
                         help="a log scored before/after but not fitted (repeatable)")
-    parser.add_argument("--config", default=str(default_config_dir() / "sitl.toml"))
+    add_config_argument(parser, "sitl.toml")
     parser.add_argument("--model", choices=("thesis", "bias"))
     parser.add_argument("--preset", help="starting preset (default: the config's)")
     parser.add_argument("--bounds", default="", metavar="NAME=LO:HI,...",

@@ -7,7 +7,7 @@ goes on where it stopped. A line is appended and flushed as soon as its replay f
 stop loses only the replays in flight; a line cut by a crash is skipped on reading.
 
 The key is a SHA-256 of the log's bytes, the settings that shape a replay (the config file, the
-noise preset and the params file next to it, the model, the mavnav version) and the exact
+noise preset, the model, the mavnav version) and the exact
 parameter values (``repr``); anything else changed means a new key. A change to the estimator's
 code without a new version is not seen: delete the cache file after changing mavnav itself.
 """

@@ -34,8 +34,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mavnav.bridge.param_store import load_values
-from mavnav.config import load_preset, preset_path, resolve_path
+from mavnav.config import load_preset, preset_path
 from mavnav.drivers.clock import MonotonicClock
 from mavnav.estimator.params import (
     FilterParams,
@@ -190,12 +189,8 @@ class Tuner:
         self.variables = variables(self.specs, self.per_axis)
         cfg = config_with(self.config, self.model, self.preset)
         self.model, self.preset = cfg.estimator.model, cfg.estimator.preset
-        self._settings = "|".join([file_digest(self.config), file_digest(preset_path(cfg)),
-                                   file_digest(resolve_path(cfg, cfg.mavlink.params_file)), self.model,
-                                   _version()])
         self._preset_file = preset_path(cfg)
-        self._stored = {k: v for k, v in load_values(resolve_path(cfg, cfg.mavlink.params_file)).items()
-                        if k.startswith("EKF_")}
+        self._settings = "|".join([file_digest(self.config), file_digest(self._preset_file), self.model, _version()])
         self.runs = [LogRun(p, False, file_digest(p)) for p in self.logs] + \
                     [LogRun(p, True, file_digest(p)) for p in self.holdout]
         self.points = self.replays = self.cached = 0
@@ -204,8 +199,8 @@ class Tuner:
 
     # -- values ----------------------------------------------------------------------------------
     def base_params(self, rate_hz: float) -> FilterParams:
-        """The preset (and params file) as the replay loads them at ``rate_hz``."""
-        return with_changes(load_preset(self._preset_file, rate_hz), self._stored)
+        """The preset as the replay loads it at ``rate_hz`` (a replay reads no parameter file)."""
+        return load_preset(self._preset_file, rate_hz)
 
     def values_of(self, params: FilterParams, rate_hz: float) -> dict[str, float]:
         """Each fitted parameter of ``params`` by name: a density for IMU noise, σ otherwise."""
