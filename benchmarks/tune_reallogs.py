@@ -50,10 +50,13 @@ def tune(paths: dict[str, Path], run, workers: int, max_points: int, tmp: Path) 
     if "--params" not in extra:
         args += ["--params", PARAMS]
     args += extra
+    sources = "; ".join(f"{k}.tlog = mavnav import ../shared/data/{LOGS[k]}" for k in train + holdout)
+    notes = ["--note", f"Logs: {sources}", "--note", "Made by python benchmarks/tune_reallogs.py; results in "
+             "benchmarks/tune.md"]
     text = io.StringIO()
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(text):
-        code = mavnav(args)
+        code = mavnav(args + notes)
     wall = time.perf_counter() - t0
     if code:
         raise SystemExit(f"{title}: mavnav tune failed")

@@ -37,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--per-axis", action="store_true", help="fit x, y, z of the IMU noise separately")
     parser.add_argument("--method", choices=METHODS, default="lbfgs")
     parser.add_argument("--max-points", type=int, default=400, help="points to evaluate at most (default 400)")
+    parser.add_argument("--note", action="append", default=[], help="a comment line for the preset (repeatable)")
     parser.add_argument("--cache", type=Path, help="evaluated points (default PRESET.cache.jsonl)")
     parser.add_argument("--workers", type=int, help="local processes (default: one per core)")
     parser.add_argument("--scheduler", default="", metavar="tcp://HOST:8786", help="run on this Dask scheduler")
@@ -126,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
              f"Model {tuner.model}, starting preset {tuner.preset}; training logs: "
              f"{', '.join(names[p] for p in tuner.logs)}; holdout: {holdout}",
              f"Objective (mean -log-likelihood per innovation): {result.objective_before:.4f} -> "
-             f"{result.objective_after:.4f}; {result.points} points."]
+             f"{result.objective_after:.4f}; {result.points} points.", *args.note]
     description = f"Tuned on {', '.join(names[p] for p in tuner.logs)} (mavnav tune, from {tuner.preset})"
     args.output.write_text(preset_text(result.params_after, result.rate_hz, description, notes))
     print(f"\nwrote {args.output}: use it with --preset {args.output.stem} (copied into config/noise/) "
