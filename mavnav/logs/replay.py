@@ -88,15 +88,18 @@ class ReplayResult:
     ranges: int = 0
     outputs: int = 0
     warnings: list = field(default_factory=list)   # the pipeline's, e.g. the IMU too slow for the motion
+    resets: int = 0             # the filter's reset_counter at the end
+    imu_rate_hz: float = 0.0    # the IMU rate the estimator ran at (the log's own, for an imported log)
 
 
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
-           changes: dict[str, float] | None = None, params_file: Path | None = None):
+           changes: dict[str, float] | None = None, params_file: Path | None = None, on_status=None):
     """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.
 
     ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET, applied after the
     parameter file ``params_file`` (read, never written). Without it the replay depends only on its
     inputs, the config and ``changes``: the live parameter file of ``mavnav run``/``sitl`` is never read.
+    ``on_status`` is called with every fusion's status record (after the bridge has seen it).
     """
     clock = SteppedClock(0)
     rate = imu_rate_hz(src)
@@ -110,10 +113,18 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
         bridge.pipeline.options.declination_rad = declination
     if changes:
         bridge.apply_params(changes)
+    if on_status is not None:
+        to_bridge = bridge.pipeline.on_status
+
+        def both(status) -> None:
+            to_bridge(status)
+            on_status(status)
+
+        bridge.pipeline.on_status = both
     ours = config.mavlink.component_id
     writer = TlogWriter(dst)
     bridge.sinks.append(lambda frame: writer.write(clock.now_us(), frame))
-    result = ReplayResult()
+    result = ReplayResult(imu_rate_hz=config.imu.sample_rate_hz)
     tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
     raw_ranges = False        # a record holds the driver's readings (RAW_RANGE_ID): use only those
     for n, (stamp, msg) in enumerate(read_sensors(src, others=())):
@@ -147,6 +158,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     result.warnings = list(bridge.pipeline.stats.warnings)
     for warning in result.warnings:
         sys.stderr.write(f"warning: {warning}\n")
+    result.resets = bridge.ekf.reset_counter
     if progress:
         sys.stderr.write("\n")
     return result
