@@ -38,12 +38,11 @@ def test_imported_ardupilot_flight_scores_every_sensor_sanely(ardupilot):
     """The imported log carries 0 Pa before its first barometer reading: that must not become
     the reference pressure (it did: baro innovations of kilometres, NIS ≈ 1e6 per reading)."""
     config, log = ardupilot
-    tuned = (("EKF_ACC_X_SIG", 1.5), ("EKF_ACC_Y_SIG", 1.5), ("EKF_ACC_Z_SIG", 1.5), ("EKF_GPS_V_SIG", 0.8))
-    default, by_hand = (run_replay_job(ReplayJob(str(log), str(config), changes=c)) for c in ((), tuned))
+    default = run_replay_job(ReplayJob(str(log), str(config)))
     assert default.imu_rate_hz == 25.0 and default.innovations > 3000 and default.resets == 0
     assert set(default.by_sensor) == {"gps_pos", "gps_vel", "mag", "baro"}
     nll, nis, count = default.by_sensor["baro"]
     assert count > 500 and nis / count < 10
-    # the issue's hand tuning (accelerometer 1.5 m/s², GPS velocity 0.8 m/s) is better on both counts
-    assert by_hand.nll < default.nll
-    assert by_hand.errors["horizontal position m"][0] < 0.5 * default.errors["horizontal position m"][0]
+    # with the issue-15 front end the default preset meets the real-log target (≤ 1 m RMS against EKF3);
+    # the issue-16 hand tuning (accelerometer 1.5 m/s², GPS velocity 0.8 m/s) no longer beats it
+    assert default.errors["horizontal position m"][0] < 1.0
