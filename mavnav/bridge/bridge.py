@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink2
 
 import mavnav
-from mavnav.bridge import messages
+from mavnav.bridge import convert, messages
 from mavnav.bridge.autopilot_view import AutopilotView
 from mavnav.bridge.codec import Codec
 from mavnav.bridge.commands import CommandServer, ftp_nak
@@ -202,7 +202,7 @@ class Bridge:
             quality = self.health.quality(self.ekf, self.pipeline.stats.statuses, now)
             self.send(messages.odometry(self.ekf, now, self.options.frame_id, self.options.estimator_type, quality))
         if self.rates["attitude_rate_hz"] > 0 and self._due("attitude", now, self.rates["attitude_rate_hz"]):
-            self.send(messages.attitude_quaternion(self.ekf, now // 1000))
+            self.send(messages.attitude_quaternion(self.ekf, convert.time_boot_ms(now)))
 
     def _announce_start(self) -> None:
         """The filter started: say where, and record the declination used (replay reads it back)."""
@@ -214,7 +214,7 @@ class Bridge:
 
     def ekf_time_ms(self) -> int:
         last = self.pipeline.last_imu
-        return last.t_us // 1000 if last is not None else 0
+        return convert.time_boot_ms(last.t_us) if last is not None else 0
 
     def on_gps(self, fix: GpsFix) -> None:
         for recorder in self.recorders:
@@ -241,8 +241,8 @@ class Bridge:
             severity, text = self.pipeline.events.popleft()
             self.notify(mavlink2.MAV_SEVERITY_WARNING if severity == "warning" else mavlink2.MAV_SEVERITY_INFO, text)
         o = self.options
-        self.send(messages.distance_sensor(sample.t_us // 1000, sample.range_m, usable, o.sonar_min_m,
-                                           o.sonar_max_m, self.ekf.params.sonar_sigma_m))
+        self.send(messages.distance_sensor(convert.time_boot_ms(sample.t_us), sample.range_m, usable,
+                                           o.sonar_min_m, o.sonar_max_m, self.ekf.params.sonar_sigma_m))
 
     def _due(self, name: str, now_us: int, rate_hz: float) -> bool:
         if now_us < self._next[name]:

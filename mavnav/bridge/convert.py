@@ -8,6 +8,7 @@ import numpy as np
 
 UPPER_TRIANGLE_DIAGONAL = (0, 6, 11, 15, 18, 20)   # where the variances sit in MAVLink's 21 elements
 STATUSTEXT_MAX = 50
+UINT32_SPAN = 1 << 32
 
 
 _TRIU_ROWS, _TRIU_COLS = (tuple(a) for a in np.triu_indices(6))   # constant data, no work to speak of
@@ -45,6 +46,15 @@ def normalized_quaternion(q: np.ndarray) -> list[float]:
     if q[0] < 0:
         q = -q
     return [float(v) for v in q]
+
+
+def time_boot_ms(t_us: int) -> int:
+    """A µs clock reading as MAVLink's uint32 ``time_boot_ms``: wraps every 2³² ms (49.7 days).
+
+    The message definitions say the field is "time since system boot" in a uint32, so like an
+    autopilot's own millis() it rolls over to 0; receivers difference it modulo 2³².
+    """
+    return (int(t_us) // 1000) % UINT32_SPAN
 
 
 def metres_to_cm(metres: float, lo: int = 0, hi: int = 65535) -> int:

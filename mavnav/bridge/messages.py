@@ -112,7 +112,8 @@ def gps_raw_int(fix) -> object:
 def reference(t_us: int, pos_ned, vel_ned, quat, rates) -> list:
     """A reference estimate (an autopilot's, or SITL truth) as LOCAL_POSITION_NED + ATTITUDE_QUATERNION."""
     w, x, y, z = convert.normalized_quaternion(quat)
-    return [mavlink2.MAVLink_local_position_ned_message(t_us // 1000, *(float(v) for v in pos_ned),
+    t_ms = convert.time_boot_ms(t_us)
+    return [mavlink2.MAVLink_local_position_ned_message(t_ms, *(float(v) for v in pos_ned),
                                                         *(float(v) for v in vel_ned)),
-            mavlink2.MAVLink_attitude_quaternion_message(t_us // 1000, w, x, y, z, *(float(r) for r in rates),
+            mavlink2.MAVLink_attitude_quaternion_message(t_ms, w, x, y, z, *(float(r) for r in rates),
                                                          [0.0, 0.0, 0.0, 0.0])]

@@ -135,8 +135,15 @@ def test_real_pty_unplug_and_reconnect(tmp_path):
 def test_missing_device_names_path_and_cause(tmp_path):
     with pytest.raises(DeviceError, match=r"ttyNOPE: not found .*UART"):
         serial_opener(str(tmp_path / "ttyNOPE"))(9600)
-    if os.geteuid() != 0:
-        pytest.skip("permission checks need a non-root user")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root opens a mode-000 file: permission checks need a non-root user")
+def test_forbidden_device_names_path_and_group(tmp_path):
+    tty = tmp_path / "ttyLOCKED"
+    tty.write_bytes(b"")
+    tty.chmod(0)
+    with pytest.raises(DeviceError, match=r"ttyLOCKED: permission denied .*dialout"):
+        serial_opener(str(tty))(9600)
 
 
 @settings(max_examples=300, deadline=None)

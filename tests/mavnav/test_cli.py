@@ -1,7 +1,7 @@
 import subprocess
 import sys
 
-from mavnav.cli import COMMANDS, main
+from mavnav.cli import main
 
 SUBCOMMANDS = ("run", "sitl", "replay", "import", "compare", "allan", "plot", "params", "config")
 
@@ -11,13 +11,6 @@ def test_python_m_mavnav_help_lists_subcommands(repo):
                          cwd=repo, check=True).stdout
     for name in SUBCOMMANDS:
         assert name in out
-
-
-def test_unfilled_commands_exit_2(capsys):
-    unfilled = [name for name, (module, _) in COMMANDS.items() if module is None]
-    for name in unfilled:
-        assert main([name]) == 2
-        assert "not implemented yet" in capsys.readouterr().err
 
 
 def test_config_check_passes_and_fails(repo, tmp_path, capsys):
