@@ -14,6 +14,12 @@ address above 0x14 shifted by +4 for the two barometer registers):
   (The Linux adis16400 driver calls both flags bit 14 — a bug; it does not support the 16407.)
 - PROD_ID (0x56) reads 0x4017. Soft reset: 0x80 into GLOB_CMD (0x42); wait ≥ 300 ms.
 - SMPL_PRD (0x3A) = 0x01: 819.2 Hz. SENS_AVG (0x3C): [10:8] gyro range, [2:0] filter taps (0: off).
+- Measurement range: ±350 °/s at the 300 °/s setting (the datasheet's minimum; 175 and 87.5 at the
+  150 and 75 settings, in proportion) and ±18 g. A reading at or beyond it is *saturated*: the
+  sensor clipped, so the true value is unknown (larger). The sample says so (``saturated``), the
+  bridge reports it and the pipeline widens the filter's uncertainty (mavnav/pipeline.py).
+- Mounting: ``rotation`` (ArduPilot's AHRS_ORIENTATION names, :mod:`mavnav.drivers.orientation`)
+  turns each sample from the chip's axes into the body's; saturation is judged in the chip's axes.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from dataclasses import dataclass
 
 from mavnav.drivers.buses import SpiBus
 from mavnav.drivers.clock import Clock
+from mavnav.drivers.orientation import rotation_matrix, to_body
 from mavnav.drivers.samples import ImuSample
 
 STANDARD_GRAVITY_M_S2 = 9.80665   # mg → m/s² (the same g0 as estimator/conventions.py)
@@ -50,6 +57,8 @@ class Register:
 GYRO_SCALE_RAD_S = {300: math.radians(0.05), 150: math.radians(0.025), 75: math.radians(0.0125)}
 GYRO_RANGE_BITS = {300: 0b100, 150: 0b010, 75: 0b001}     # SENS_AVG[10:8]
 ACCEL_M_S2_PER_LSB = 3.333e-3 * STANDARD_GRAVITY_M_S2      # 3.333 mg/LSB, ±18 g
+GYRO_FULL_SCALE_RAD_S = {300: math.radians(350.0), 150: math.radians(175.0), 75: math.radians(87.5)}
+ACCEL_FULL_SCALE_M_S2 = 18.0 * STANDARD_GRAVITY_M_S2
 MAG_GAUSS_PER_LSB = 0.5e-3                                 # 0.5 mgauss/LSB
 BARO_PA_PER_LSB = 0.08 * 100.0                             # 0.08 mbar/LSB (BARO_OUT)
 BARO_LOW_PA_PER_LSB = 0.0003125 * 100.0                    # BARO_OUTL upper byte (0.08/256 mbar)
@@ -116,6 +125,13 @@ def alarm_flag(words: Sequence[int], gyro_range_dps: int) -> bool:
     return bool(bits & EA_BIT)
 
 
+def is_saturated(gyro_rad_s: Sequence[float], accel_m_s2: Sequence[float], gyro_range_dps: int) -> bool:
+    """Any gyro or accelerometer axis within one LSB of the measurement range (or beyond it)."""
+    gyro_limit = GYRO_FULL_SCALE_RAD_S[gyro_range_dps] - GYRO_SCALE_RAD_S[gyro_range_dps]
+    accel_limit = ACCEL_FULL_SCALE_M_S2 - ACCEL_M_S2_PER_LSB
+    return max(map(abs, gyro_rad_s)) >= gyro_limit or max(map(abs, accel_m_s2)) >= accel_limit
+
+
 def decode(words: Sequence[int], t_us: int, gyro_range_dps: int, diag_stat: int = 0) -> ImuSample:
     """Pure decode of the output words (in :func:`output_registers` order) into a sample.
 
@@ -129,8 +145,9 @@ def decode(words: Sequence[int], t_us: int, gyro_range_dps: int, diag_stat: int 
             raw -= span
         v.append(raw * scale + offset)
     alarm = alarm_flag(words, gyro_range_dps)
-    return ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]), v[9] + v[10], v[11],
-                     v[12], alarm, diag_stat if alarm else 0)
+    gyro, accel = (v[0], v[1], v[2]), (v[3], v[4], v[5])
+    return ImuSample(t_us, gyro, accel, (v[6], v[7], v[8]), v[9] + v[10], v[11], v[12], alarm,
+                     diag_stat if alarm else 0, is_saturated(gyro, accel, gyro_range_dps))
 
 
 def write_frames(address: int, value: int) -> tuple[int, int]:
@@ -146,6 +163,7 @@ class ImuStats:
     repeated: int = 0
     lost: int = 0
     alarms: int = 0
+    saturated: int = 0           # samples with an axis at full scale
     bus_faults: int = 0          # reads of all 0xFFFF (MISO floating: chip gone) or all 0x0000
     interval_mean_us: float = 0.0
     interval_m2: float = 0.0
@@ -166,9 +184,10 @@ class Adis16407:
     bus : SpiBus, opened in mode 3 at ≤ 1 MHz (see :func:`mavnav.drivers.linux.open_spi`)
     clock : Clock with ``now_us`` and ``sleep_until_us`` (start-up waits only)
     gyro_range_dps : 75, 150 or 300
+    rotation : how the board is mounted, an ArduPilot AHRS_ORIENTATION name ("NONE", "YAW_90", ...)
     """
 
-    def __init__(self, bus: SpiBus, clock: Clock, gyro_range_dps: int = 300) -> None:
+    def __init__(self, bus: SpiBus, clock: Clock, gyro_range_dps: int = 300, rotation: str = "NONE") -> None:
         if gyro_range_dps not in GYRO_SCALE_RAD_S:
             raise ValueError(f"gyro range {gyro_range_dps} deg/s: expected 75, 150 or 300")
         self._bus = bus
@@ -179,6 +198,8 @@ class Adis16407:
         self.stats = ImuStats()
         self._last_t_us: int | None = None
         self._period_us = 1e6 / SAMPLE_RATE_HZ
+        self.rotation = rotation
+        self._c_bs = None if rotation == "NONE" else rotation_matrix(rotation)
 
     def read_register(self, address: int) -> int:
         self._bus.transfer16(address << 8)
@@ -225,7 +246,10 @@ class Adis16407:
             diag = self.read_register(DIAG_STAT)
             self.stats.alarms += 1
         self._account(t_us)
-        return decode(words, t_us, self.gyro_range_dps, diag)
+        sample = decode(words, t_us, self.gyro_range_dps, diag)
+        if sample.saturated:
+            self.stats.saturated += 1
+        return sample if self._c_bs is None else to_body(sample, self._c_bs)
 
     def _account(self, t_us: int) -> None:
         s = self.stats

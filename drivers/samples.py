@@ -23,6 +23,7 @@ class ImuSample:
     supply_v : supply voltage, V
     alarm : the EA flag was set (DIAG_STAT read into ``diag_stat``)
     diag_stat : DIAG_STAT word when ``alarm``, else 0
+    saturated : a gyro or accelerometer axis read at full scale (the true value may be larger)
     """
 
     t_us: int
@@ -34,6 +35,7 @@ class ImuSample:
     supply_v: float
     alarm: bool = False
     diag_stat: int = 0
+    saturated: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -321,6 +321,28 @@ class Ekf:
         self._divergence_reset(f"{sensor} update diverged: innovation variance not positive")
         return self._refuse(sensor, t_us, m, "diverged")
 
+    def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
+        """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
+        NED velocity (m/s) and each position axis (m). Variances already larger are kept.
+
+        For an input known to be wrong by an unknown amount (a saturated IMU): the propagation
+        went on with clipped readings, so the state may be far off; wide variances let the next
+        GPS and magnetometer updates pull it back instead of being gated out. Only diagonal
+        variance is added, so P stays symmetric positive definite.
+        """
+        if not self.initialized:
+            return
+        P = self.P.copy()
+        for block, sigma in ((POS, pos_sigma_m), (VEL, vel_sigma_m_s)):
+            idx = np.arange(block.start, block.stop)
+            P[idx, idx] += np.maximum(0.0, sigma * sigma - P[idx, idx])
+        if att_sigma_rad > 0.0:
+            xi = quat_left_matrix(self.x[QUAT])[:, 1:]        # δq = ½ Ξ δθ, δθ = 2 Ξᵀ δq (unit q)
+            att_var = 4.0 * np.diagonal(xi.T @ P[QUAT, QUAT] @ xi)
+            extra = np.maximum(0.0, att_sigma_rad * att_sigma_rad - att_var)
+            P[QUAT, QUAT] += 0.25 * xi @ np.diag(extra) @ xi.T
+        self.P = P
+
     # -- integrity -----------------------------------------------------------------------------
     @staticmethod
     def _healthy_covariance(P: np.ndarray) -> bool:

@@ -36,6 +36,14 @@ Policy (the thesis's, extended for model ``bias``):
   DISTANCE_SENSOR and excluded until the reading moves. The barometer is the witness because
   the estimate itself is held by the stuck sonar while it is fused; for the same reason neither
   the baro offset nor the gate-timeout reset trusts a reading that has stopped moving.
+- IMU saturation (a sample with an axis at full scale: the true value is unknown, larger): the
+  filter coasts through the episode, holding attitude and velocity (a clipped reading is wrong by
+  an unknown amount; a shake beyond the range averages out, its clipped readings do not; the
+  episode lasts until ``SAT_HOLD_US`` without a saturated sample), and is made at least as
+  uncertain as the episode could have made it — attitude σ growing at ``SAT_ATT_RATE_RAD_S`` and
+  velocity σ at ``SAT_VEL_RATE_M_S2`` per second of it (position σ as its integral), up to caps —
+  so that the GPS and magnetometer updates after it pull the state back within seconds instead
+  of being refused by the gate while the estimate diverges.
 - GPS latency: with ``gps_delay_compensation`` (model ``bias``) each fix is fused against the
   filter's state at its valid time (mavnav/state_history.py); otherwise it is fused as it arrives
   (the thesis's choice). The history restarts whenever the filter resets. A sonar reading
@@ -52,10 +60,13 @@ import numpy as np
 
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.alignment import align
+from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
 from mavnav.estimator.ekf import Ekf, InitialSigmas
 from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
+from mavnav.estimator.quaternion import quat_to_dcm
+from mavnav.estimator.state import ACCEL_BIAS, GYRO_BIAS, QUAT
 from mavnav.estimator.status import FusionStatus
 from mavnav.state_history import StateHistory
 
@@ -68,6 +79,17 @@ STUCK_SIGMAS = 4.0
 BARO_OFFSET_MOVING_US = 2_000_000   # the baro offset learns only from a sonar whose reading moves
 STUCK_WINDOW_US = 10_000_000
 STUCK_SAME_CM = 1            # the MB1242's resolution
+# What a saturated IMU may hide, per second of saturation (a gyro clipped at 350 °/s during a
+# faster tumble, an accelerometer clipped at 18 g in a shock), and where widening stops: beyond
+# ~30° the linearised attitude update means nothing more, and 100 m/s covers any drone.
+SAT_ATT_RATE_RAD_S = 1.0
+SAT_VEL_RATE_M_S2 = 20.0
+SAT_ATT_CAP_RAD = 0.5
+SAT_VEL_CAP_M_S = 100.0
+SAT_POS_CAP_M = 1000.0
+# The samples between clipped ones in a shake are no better (only their peaks stayed in range):
+# the whole episode is coasted, and it ends after this long without a saturated sample.
+SAT_HOLD_US = 100_000
 
 
 @dataclass
@@ -98,6 +120,7 @@ class PipelineStats:
     sonar_spikes: int = 0
     sonar_stuck: int = 0
     sonar_resets: int = 0
+    imu_saturated: int = 0
     statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
 
 
@@ -162,6 +185,8 @@ class Pipeline:
         self._last_usable_range_us: int | None = None
         self._sonar_returned = True       # the latest usable reading came after a gap (or is the first)
         self._sonar_gated_since_us: int | None = None
+        self._saturated_since_us: int | None = None     # start of the saturation episode, if in one
+        self._last_saturated_us = 0
 
     @property
     def initialized(self) -> bool:
@@ -235,8 +260,18 @@ class Pipeline:
             # nominal period rather than a negative or tiny one, and count it
             self.stats.timing_anomalies += 1
             dt = period
-        if not self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok:
+        if sample.saturated:
+            self._last_saturated_us = sample.t_us
+            if self._saturated_since_us is None:
+                self._saturated_since_us = sample.t_us
+        elif self._saturated_since_us is not None and sample.t_us - self._last_saturated_us > SAT_HOLD_US:
+            self._saturated_since_us = None
+        coasting = self._saturated_since_us is not None
+        gyro, accel = self._coast_inputs() if coasting else (sample.gyro_rad_s, sample.accel_m_s2)
+        if not self.ekf.predict(gyro, accel, dt, sample.t_us).ok:
             self.stats.predict_rejected += 1
+        if coasting:
+            self._widen_for_saturation(sample.t_us, dt)
         if not self.options.gps_delay_compensation:
             self._fuse_pending(sample)
             return
@@ -250,6 +285,20 @@ class Pipeline:
         self._fuse_pending(sample)
         if ekf.x is not x_predicted:                  # something was fused (every update makes a new x)
             self._history.after_fusion(predicted, ekf.x[0:6].tolist())
+
+    def _coast_inputs(self) -> tuple[list[float], list[float]]:
+        """The IMU reading of a vehicle holding its attitude and velocity, as the filter sees it
+        (its biases included): what a clipped sample is replaced by."""
+        ekf = self.ekf
+        gyro_bias, accel_bias = (ekf.x[GYRO_BIAS], ekf.x[ACCEL_BIAS]) if ekf.layout.has_bias else ((0.0,) * 3,) * 2
+        f_body = quat_to_dcm(ekf.x[QUAT]).T @ np.array([0.0, 0.0, -STANDARD_GRAVITY_M_S2])
+        return [float(b) for b in gyro_bias], [float(f + b) for f, b in zip(f_body, accel_bias, strict=True)]
+
+    def _widen_for_saturation(self, t_us: int, dt_s: float) -> None:
+        self.stats.imu_saturated += 1
+        tau = (t_us - self._saturated_since_us) / 1e6 + dt_s
+        self.ekf.widen(min(SAT_ATT_CAP_RAD, SAT_ATT_RATE_RAD_S * tau), min(SAT_VEL_CAP_M_S, SAT_VEL_RATE_M_S2 * tau),
+                       min(SAT_POS_CAP_M, 0.5 * SAT_VEL_RATE_M_S2 * tau * tau))
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:

@@ -188,6 +188,7 @@ class Bridge:
         for recorder in self.recorders:
             recorder.imu(sample)
         self.health.seen("imu", sample.t_us)
+        self.health.imu_sample(sample.saturated, sample.t_us)
         started = self.ekf.initialized
         self.pipeline.on_imu(sample)
         now = sample.t_us

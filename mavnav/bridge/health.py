@@ -23,6 +23,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from mavnav.estimator.ekf import Ekf
 
 TIMEOUTS_US = {"imu": 100_000, "gps": 2_000_000, "sonar": 1_000_000}
+SATURATION_CLEAR_US = 500_000   # an episode ends after this long without a saturated sample
+SATURATED = "saturated, gyro/accel at full scale"
 REQUIRED = ("imu", "gps")
 SENSOR_BITS = {
     mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO: "imu",
@@ -69,6 +71,9 @@ class Health:
         self.faults: dict[str, str] = {}
         self.link_alive = False
         self._last_reset_counter = 0
+        self.imu_saturated = False          # in an episode (also an "imu" fault, so SYS_STATUS shows it)
+        self.saturation_episodes = 0
+        self._saturation = (0, 0)           # (first, last) saturated sample of the episode, µs
 
     def seen(self, sensor: str, t_us: int) -> None:
         self.sensors[sensor].last_us = t_us
@@ -81,6 +86,23 @@ class Health:
         elif self.faults.get(name) != reason:
             self.faults[name] = reason
             self._notify(mavlink2.MAV_SEVERITY_WARNING, f"{name.upper()} fault: {reason}")
+
+    def imu_sample(self, saturated: bool, t_us: int) -> None:
+        """Track IMU saturation episodes; announce each once, at its start and its end."""
+        if saturated:
+            if not self.imu_saturated:
+                self.imu_saturated = True
+                self.saturation_episodes += 1
+                self._saturation = (t_us, t_us)
+                self.fault("imu", SATURATED)         # SYS_STATUS: gyro/accel bits unhealthy meanwhile
+            else:
+                self._saturation = (self._saturation[0], t_us)
+        elif self.imu_saturated and t_us - self._saturation[1] > SATURATION_CLEAR_US:
+            self.imu_saturated = False
+            first, last = self._saturation
+            if self.faults.get("imu") == SATURATED:
+                del self.faults["imu"]               # cleared with the duration, one message
+            self._notify(mavlink2.MAV_SEVERITY_INFO, f"IMU saturation over after {(last - first) / 1e6:.1f} s")
 
     def update(self, now_us: int, ekf: Ekf) -> None:
         """Re-evaluate every sensor; announce changes; announce filter resets."""

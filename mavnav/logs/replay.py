@@ -42,7 +42,9 @@ def imu_from_message(msg, on_adis_grid: bool) -> ImuSample:
         frac = round((pressure - whole * chip.BARO_PA_PER_LSB) / (chip.BARO_LOW_PA_PER_LSB / 256.0) / 256) * 256
         pressure = whole * chip.BARO_PA_PER_LSB + frac * (chip.BARO_LOW_PA_PER_LSB / 256.0)
         temperature = round((temperature - 25.0) / chip.TEMP_C_PER_LSB) * chip.TEMP_C_PER_LSB + 25.0
-    return ImuSample(msg.time_usec, gyro, accel, mag, pressure, temperature, 5.0)
+    # a live run coasted through saturated samples: the flag is judged again from the readings
+    saturated = on_adis_grid and chip.is_saturated(gyro, accel, 300)
+    return ImuSample(msg.time_usec, gyro, accel, mag, pressure, temperature, 5.0, saturated=saturated)
 
 
 def gps_from_message(msg, rx_t_us: int) -> GpsFix:

@@ -8,7 +8,10 @@ an odd or unknown address, or a write to a read-only register raises BusProtocol
 
 The caller (SITL, tests) supplies the physical values with :meth:`latch`, once per internal
 sample; the encoder mirrors the driver's decoder (same register map, quantised to the LSB and
-saturated at full scale).
+saturated at full scale). The physics arrive in the vehicle's body axes; ``mounting`` (an ArduPilot
+rotation name) says how the chip is turned on the vehicle, so the registers hold the readings in
+the chip's own axes, as a rotated board would. Gyro and accelerometer clip at the measurement
+range (±350 °/s at the 300 °/s setting, ±18 g), as the sensing elements do, before quantisation.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import math
 from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.buses import BusProtocolError
 from mavnav.drivers.clock import Clock
+from mavnav.drivers.orientation import rotate, rotation_matrix, transpose
 
 WRITABLE = {chip.MSC_CTRL, chip.MSC_CTRL + 1, chip.SMPL_PRD, chip.SMPL_PRD + 1, chip.SENS_AVG,
             chip.SENS_AVG + 1, chip.GLOB_CMD, chip.GLOB_CMD + 1}
@@ -27,8 +31,10 @@ START_UP_US = 210_000
 class FakeAdis16407:
     """The chip behind its SPI bus. Set ``mode`` / ``max_speed_hz`` as the opener would."""
 
-    def __init__(self, clock: Clock, mode: int = 3, max_speed_hz: int = 1_000_000, powered_at_us: int | None = None):
+    def __init__(self, clock: Clock, mode: int = 3, max_speed_hz: int = 1_000_000, powered_at_us: int | None = None,
+                 mounting: str = "NONE"):
         self._clock = clock
+        self.mount(mounting)
         self.mode = mode
         self.max_speed_hz = max_speed_hz
         self.disconnected = False        # MISO floating high: every frame reads 0xFFFF
@@ -45,6 +51,11 @@ class FakeAdis16407:
         outputs = {r.address: 0 for r in chip.output_registers(300)}
         self._regs = {**outputs, chip.FLASH_CNT: 0x0010, chip.PROD_ID: chip.PRODUCT_ID, chip.SMPL_PRD: 0x0001,
                       chip.SENS_AVG: 0x0402, chip.MSC_CTRL: 0x0006, chip.DIAG_STAT: 0, chip.GLOB_CMD: 0}
+
+    def mount(self, rotation: str) -> None:
+        """Turn the chip on the vehicle (an ArduPilot rotation name: the driver's ``rotation`` undoes it)."""
+        self.mounting = rotation
+        self._c_sb = None if rotation == "NONE" else transpose(rotation_matrix(rotation))
 
     @property
     def gyro_range_dps(self) -> int:
@@ -114,7 +125,11 @@ class FakeAdis16407:
               supply_v: float = 5.0) -> None:
         """Latch one internal sample into the output registers and set ND on each."""
         regs = self._regs_by_range[self.gyro_range_dps]
-        values = [*gyro_rad_s, *accel_m_s2, *mag_gauss]
+        if self._c_sb is not None:
+            gyro_rad_s, accel_m_s2, mag_gauss = (rotate(self._c_sb, tuple(v)) for v in (gyro_rad_s, accel_m_s2,
+                                                                                         mag_gauss))
+        g_max, a_max = chip.GYRO_FULL_SCALE_RAD_S[self.gyro_range_dps], chip.ACCEL_FULL_SCALE_M_S2
+        values = [*(clip(v, g_max) for v in gyro_rad_s), *(clip(v, a_max) for v in accel_m_s2), *mag_gauss]
         pressure_lsb = max(0.0, pressure_pa) / chip.BARO_PA_PER_LSB
         baro_hi = min(int(pressure_lsb), 0xFFFF)
         baro_lo = min(int(round((pressure_lsb - baro_hi) * 256)), 255) << 8
@@ -126,6 +141,11 @@ class FakeAdis16407:
         self._regs[chip.SUPPLY_OUT] = encode(regs[12], supply_v) | chip.ND_BIT
         if self.alarm_bits:
             self._regs[chip.DIAG_STAT] |= self.alarm_bits
+
+
+def clip(value: float, limit: float) -> float:
+    """A sensing element's output limited to ±``limit`` (NaN passes: :func:`encode` decides)."""
+    return value if math.isnan(value) else min(limit, max(-limit, value))
 
 
 def encode(reg: chip.Register, value: float) -> int:

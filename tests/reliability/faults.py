@@ -137,6 +137,29 @@ def clock_jitter(sim) -> None:
     sim.navigator.imu.read = jittered
 
 
+def imu_shock(start_s: float, seconds: float):
+    """A wrap: from scenario time ``start_s`` for ``seconds``, the IMU shakes beyond its range (a
+    loose mount, a prop strike): gyro ±800 °/s and accelerometer ±30 g at 173 Hz with a second
+    harmonic. The vibration itself averages out (the vehicle does not move), but the chip clips
+    its uneven peaks, so the readings carry a large bias for as long as it lasts."""
+    import math
+
+    def wrap(sim) -> None:
+        latch = sim.world.imu.latch
+
+        def shaken(gyro, accel, *rest):
+            t = sim.world.t_s()
+            if start_s <= t < start_s + seconds:
+                w = math.sin(2 * math.pi * 173 * t) + 0.6 * math.sin(4 * math.pi * 173 * t + 0.7)
+                u = math.sin(2 * math.pi * 173 * t + 1.1) + 0.6 * math.sin(4 * math.pi * 173 * t + 2.0)
+                g, a = math.radians(800.0) * w, 30 * 9.80665 * u
+                gyro = (gyro[0] + g, gyro[1] + 0.7 * g, gyro[2] + 0.4 * g)
+                accel = (accel[0] + 0.5 * a, accel[1] + 0.5 * a, accel[2] + a)
+            latch(gyro, accel, *rest)
+        sim.world.imu.latch = shaken
+    return wrap
+
+
 # name: (scenario, seconds, [(t_s, action)], wrap)
 CATALOG = {
     "none (baseline)": ("hover", 20.0, [], None),
