@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+from mavnav.drivers.orientation import ROTATION_NAMES
 from mavnav.estimator.params import FilterParams, ParamError, param_schema, sigma_from_density, with_changes
 from mavnav.paths import packaged_config_dir, state_dir
 from mavnav.settings import ConfigError, build, setting
@@ -34,6 +35,8 @@ class ImuConfig:
                                 doc="SCLK; the ADIS16407 allows 1 MHz in normal mode")
     gyro_range_dps: int = setting(300, choices=(75, 150, 300), unit="deg/s")
     sample_rate_hz: float = setting(819.2, min=1.0, max=819.2, unit="Hz")
+    rotation: str = setting("NONE", choices=ROTATION_NAMES,
+                            doc="board mounting, ArduPilot AHRS_ORIENTATION names (e.g. ROLL_180, YAW_90)")
 
 
 @dataclass(frozen=True)

@@ -52,6 +52,7 @@ class SitlOptions:
     keep_messages: bool = True    # the fake autopilot keeps every message (off for long soaks)
     params_file: Path | None = None  # the live parameter file (mavnav sitl); None: none (tests, benchmarks)
     fake_autopilot: str = ""      # the fake's profile, ardupilot or px4 (empty: as mavlink.profile)
+    imu_mounting: str = ""        # how the fake IMU is turned, if not as imu.rotation says (a mistake)
 
 
 class ErrorLog:
@@ -117,7 +118,9 @@ class SitlRun:
 
         self.bridge = build_bridge(config, self.clock, self.links, declination, options.params_file)
         c = config
-        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps)
+        # the simulated board is mounted as the config says, and the driver undoes it, as on a vehicle
+        self.world.imu.mount(options.imu_mounting or c.imu.rotation)
+        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation)
         self.imu.start()                         # PROD_ID, reset (the stepped clock advances 300 ms), config
         self.gps_link = FakeSerialLink(self.world.gps)
         self.gps = Ls20031(self.gps_link, self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,

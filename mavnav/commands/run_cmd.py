@@ -44,7 +44,8 @@ def link_urls(config, args: argparse.Namespace) -> list[str]:
 def open_drivers(config, clock):
     from mavnav.drivers.linux import LinuxI2c, LinuxSpi, serial_opener
 
-    imu = Adis16407(LinuxSpi(config.imu.spi_device, config.imu.spi_speed_hz), clock, config.imu.gyro_range_dps)
+    imu = Adis16407(LinuxSpi(config.imu.spi_device, config.imu.spi_speed_hz), clock, config.imu.gyro_range_dps,
+                    config.imu.rotation)
     imu.start()
     g = config.gps
     gps = Ls20031(serial_opener(g.device), clock, g.baud, g.boot_bauds, g.rate_hz, g.sentences == "GGA+RMC",
