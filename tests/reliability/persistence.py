@@ -1,4 +1,12 @@
-"""kill -9 at random moments during parameter writes and during recording."""
+"""kill -9 while a write is in progress: during parameter saves and during recording.
+
+The writer runs in a child process with a hook that prints ``W`` when it is in the middle of a
+write (the data half on disk, the rest not yet: for the params file, written to the temp file but
+not yet renamed; for a record, half a buffer written) and pauses there; the parent waits for the
+k-th ``W`` (k random) and sends SIGKILL, so every kill lands inside a write. The in-place writer
+(``writer="in-place"``: truncate the file and write it) is the negative control that this check
+can catch a non-atomic save.
+"""
 
 from __future__ import annotations
 
@@ -7,64 +15,103 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
-from mavnav.bridge.param_store import load_values
+from mavnav.bridge.param_store import load_values, save_values
 from mavnav.logs.tlog import read_tlog
+from mavnav.settings import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
+PAUSE_S = 0.2              # how long the hooked writer stays mid-write (the kill comes well inside it)
+VALUES = {"EKF_GPS_XY_SIG": 2.0, "EKF_SONAR_SIG": 0.02}
+
+_PARAMS_CHILD = """
+import itertools, os, sys, time
+from mavnav.bridge.param_store import save_values
+
+_fsync = os.fsync
+def mid_write(fd):                   # called between writing the data and making it durable
+    print("W", flush=True)
+    time.sleep({pause})
+    _fsync(fd)
+os.fsync = mid_write
+
+def save_in_place(path, values):     # the negative control: truncate and rewrite the file itself
+    text = "".join(f"{{k}} = {{float(v)!r}}\\n" for k, v in sorted(values.items()))
+    with open(path, "w") as f:
+        f.write(text[: len(text) // 2])
+        f.flush()
+        os.fsync(f.fileno())
+        f.write(text[len(text) // 2:])
+
+save = save_in_place if {in_place} else save_values
+for i in itertools.count():
+    save({path!r}, {{"EKF_GPS_XY_SIG": 1.0 + i % 7, "EKF_SONAR_SIG": 0.01 * (1 + i % 5)}})
+"""
+
+_RECORDER_CHILD = """
+import time
+from mavnav.cli import main
+from mavnav.logs import tlog
+
+_flush = tlog.TlogWriter.flush
+def flush_in_two(self, t_us=None):   # the first half of the buffer on disk, then a pause
+    if self._buf:
+        half = len(self._buf) // 2 + 5          # + 5: the cut falls inside a frame
+        self._file.write(self._buf[:half])
+        self._file.flush()
+        print("W", flush=True)
+        time.sleep({pause})
+        del self._buf[:half]
+    _flush(self, t_us)
+tlog.TlogWriter.flush = flush_in_two
+main(["sitl", "--scenario", "hover", "--speedup", "max", "--gcs", "", "--quiet", "--record", {path!r}])
+"""
 
 
-def _start(code: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+def _kill_at_write(code: str, k: int, timeout_s: float = 60.0) -> None:
+    """Run ``code``; SIGKILL it while it is in its ``k``-th write."""
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    try:
+        seen = 0
+        while seen < k:
+            line = proc.stdout.readline()
+            if not line:
+                raise RuntimeError(f"the writer ended before its write number {k}")
+            seen += line.strip() == "W"          # other lines: the command's own output
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait(timeout_s)
+        proc.stdout.close()
 
 
-def _wait_for(path: Path, seconds: float) -> None:
-    deadline = time.monotonic() + seconds
-    while not path.exists() and time.monotonic() < deadline:
-        time.sleep(0.005)
-
-
-def kill_params_writer(tmp: Path, trials: int, seed: int = 1) -> dict:
-    """A process rewriting the params file in a loop, killed at random moments."""
+def kill_params_writer(tmp: Path, trials: int, seed: int = 1, writer: str = "atomic") -> dict:
+    """Kill a process rewriting the params file in a loop, mid-write; the file must hold old or new."""
     rng = random.Random(seed)
     path = tmp / "params.toml"
-    code = textwrap.dedent(f"""
-        import itertools
-        from mavnav.bridge.param_store import save_values
-        for i in itertools.count():
-            save_values({str(path)!r}, {{"EKF_GPS_XY_SIG": 1.0 + i % 7, "EKF_SONAR_SIG": 0.01 * (1 + i % 5)}})
-    """)
+    save_values(path, VALUES)
+    code = textwrap.dedent(_PARAMS_CHILD.format(pause=PAUSE_S, in_place=writer == "in-place", path=str(path)))
     readable = 0
     for _ in range(trials):
-        proc = _start(code)
-        _wait_for(path, 20.0)
-        time.sleep(rng.uniform(0.0, 0.05))
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        values = load_values(path)
-        readable += set(values) == {"EKF_GPS_XY_SIG", "EKF_SONAR_SIG"}
+        _kill_at_write(code, rng.randint(1, 4))
+        try:
+            values = load_values(path)
+        except ConfigError:
+            values = {}
+        readable += set(values) == set(VALUES)
     return {"trials": trials, "readable": readable}
 
 
 def kill_recorder(tmp: Path, trials: int, seed: int = 2) -> dict:
-    """``mavnav sitl --record`` killed at random moments; every file must replay to its last frame."""
+    """``mavnav sitl --record`` killed in the middle of a flush; every file replays up to the cut."""
     rng = random.Random(seed)
     ok, frames = 0, []
     for k in range(trials):
         path = tmp / f"rec{k}.tlog"
-        code = textwrap.dedent(f"""
-            from mavnav.cli import main
-            main(["sitl", "--scenario", "hover", "--speedup", "max", "--gcs", "", "--quiet", "--record", {str(path)!r}])
-        """)
-        proc = _start(code)
-        _wait_for(path, 30.0)
-        time.sleep(rng.uniform(1.0, 3.0))
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        n = sum(1 for _ in read_tlog(path))
+        _kill_at_write(textwrap.dedent(_RECORDER_CHILD.format(pause=PAUSE_S, path=str(path))), rng.randint(1, 3))
+        n = sum(1 for _ in read_tlog(path))          # must not raise on the cut frame
         frames.append(n)
-        ok += n > 0 or path.stat().st_size < 4096    # nothing flushed yet is allowed; a broken read is not
+        ok += n > 0
     return {"trials": trials, "replayable": ok, "frames_min": min(frames), "frames_max": max(frames)}
