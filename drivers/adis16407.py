@@ -29,7 +29,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from mavnav.drivers.buses import SpiBus
+from mavnav.drivers.buses import DataReadyLine, SpiBus
 from mavnav.drivers.clock import Clock
 from mavnav.drivers.orientation import rotation_matrix, to_body
 from mavnav.drivers.samples import ImuSample
@@ -75,6 +75,7 @@ SOFT_RESET = 0x80
 RESET_WAIT_US = 300_000
 SAMPLE_RATE_HZ = 819.2
 ND_BIT, EA_BIT = 0x8000, 0x4000
+MSC_CTRL_DATA_READY = 0x0006   # [2] data-ready enabled, [1] active high, [0] = 0: on DIO1 (power-on default)
 
 
 @functools.lru_cache(maxsize=4)
@@ -185,9 +186,11 @@ class Adis16407:
     clock : Clock with ``now_us`` and ``sleep_until_us`` (start-up waits only)
     gyro_range_dps : 75, 150 or 300
     rotation : how the board is mounted, an ArduPilot AHRS_ORIENTATION name ("NONE", "YAW_90", ...)
+    data_ready : the DIO1 line (:class:`mavnav.drivers.linux.GpioDataReady`), or None to poll
     """
 
-    def __init__(self, bus: SpiBus, clock: Clock, gyro_range_dps: int = 300, rotation: str = "NONE") -> None:
+    def __init__(self, bus: SpiBus, clock: Clock, gyro_range_dps: int = 300, rotation: str = "NONE",
+                 data_ready: DataReadyLine | None = None) -> None:
         if gyro_range_dps not in GYRO_SCALE_RAD_S:
             raise ValueError(f"gyro range {gyro_range_dps} deg/s: expected 75, 150 or 300")
         self._bus = bus
@@ -199,6 +202,7 @@ class Adis16407:
         self._last_t_us: int | None = None
         self._period_us = 1e6 / SAMPLE_RATE_HZ
         self.rotation = rotation
+        self.data_ready = data_ready
         self._c_bs = None if rotation == "NONE" else rotation_matrix(rotation)
 
     def read_register(self, address: int) -> int:
@@ -218,9 +222,13 @@ class Adis16407:
         self._bus.transfer16(((0x80 | SMPL_PRD) << 8) | 0x01)   # 0xBA01 (not the thesis's 0xBB00)
         sens_avg = GYRO_RANGE_BITS[self.gyro_range_dps] << 8
         self.write_register(SENS_AVG, sens_avg)
+        if self.data_ready is not None:
+            self.write_register(MSC_CTRL, MSC_CTRL_DATA_READY)
         smpl, avg = self.read_register(SMPL_PRD), self.read_register(SENS_AVG)
         if smpl & 0xFF != 0x01 or avg & 0x0707 != sens_avg:
             raise ImuError(f"ADIS16407 configuration did not stick: SMPL_PRD={smpl:#06x}, SENS_AVG={avg:#06x}")
+        if self.data_ready is not None and self.read_register(MSC_CTRL) & 0x0007 != MSC_CTRL_DATA_READY:
+            raise ImuError("ADIS16407 configuration did not stick: MSC_CTRL data-ready on DIO1")
 
     def _check_product_id(self, when: str) -> None:
         product = self.read_register(PROD_ID)

@@ -52,3 +52,13 @@ class SerialOpener(Protocol):
     """Opens (or reopens) one serial device at a baud rate; ``OSError`` if it is absent."""
 
     def __call__(self, baud: int) -> SerialPort: ...
+
+
+class DataReadyLine(Protocol):
+    """A sensor's data-ready output on a GPIO: readable (``fileno``) when an edge is pending."""
+
+    def fileno(self) -> int: ...
+
+    def drain(self) -> int:
+        """Consume the pending edges (call only when readable) and return how many there were."""
+        ...

@@ -1,4 +1,4 @@
-"""The real Linux devices: the only module that imports spidev, smbus2 and serial.
+"""The real Linux devices: the only module that imports spidev, smbus2, serial and gpiod.
 
 Each opener turns a missing or forbidden device into one :class:`DeviceError` naming the path and
 the likely cause, so a user on a fresh Odroid sees what to fix.
@@ -21,6 +21,8 @@ _HINTS = {
             "add the user to the group that owns it (often 'spi'), or fix the udev rule"),
     "i2c": ("I2C not enabled or wrong bus: modprobe i2c-dev, check /dev/i2c-*",
             "add the user to group 'i2c'"),
+    "gpio": ("no such GPIO chip: check /dev/gpiochip* (gpiodetect lists them)",
+             "add the user to the group that owns /dev/gpiochip* (often 'gpio'), or fix the udev rule"),
     "serial": ("no such tty: check the UART name (XU4: /dev/ttySAC0) or that the USB adapter is plugged in",
                "add the user to group 'dialout'"),
 }
@@ -120,3 +122,52 @@ def serial_opener(path: str):
         return open_serial(path, baud)
 
     return open_at
+
+
+class GpioDataReady:
+    """A data-ready line through libgpiod (python ``gpiod`` ≥ 2: a line request with rising-edge
+    detection). The kernel queues each edge with a timestamp; the event loop selects on the
+    request's fd, and :meth:`drain` reads the queued edges (never blocking: only when readable).
+
+    ``request`` is a ``gpiod.LineRequest`` (see :func:`open_data_ready`) or anything with its
+    ``fd``, ``read_edge_events()`` and ``release()`` (the SITL fake).
+    """
+
+    def __init__(self, request) -> None:
+        self._request = request
+
+    def fileno(self) -> int:
+        return self._request.fd
+
+    def drain(self) -> int:
+        return len(self._request.read_edge_events())
+
+    def close(self) -> None:
+        self._request.release()
+
+
+def parse_gpio(spec: str) -> tuple[str, int]:
+    """``"/dev/gpiochip0:17"`` → (chip path, line offset)."""
+    path, sep, offset = spec.rpartition(":")
+    if not sep or not path or not offset.isdigit():
+        raise DeviceError(errno.EINVAL, f"{spec}: expected /dev/gpiochipN:LINE (e.g. /dev/gpiochip0:17)")
+    return path, int(offset)
+
+
+def open_data_ready(spec: str, consumer: str = "mavnav-imu-drdy") -> GpioDataReady:
+    """Request ``spec`` (``/dev/gpiochipN:LINE``) as an input with rising-edge events."""
+    path, offset = parse_gpio(spec)
+    try:
+        import gpiod
+        from gpiod.line import Direction, Edge
+    except ImportError:
+        raise DeviceError(errno.ENOPKG, f"{spec}: the python gpiod package is missing (pip install 'mavnav[gpio]')"
+                          ) from None
+    if not os.path.exists(path):
+        raise _device_error("gpio", path, FileNotFoundError(errno.ENOENT, path))
+    try:
+        request = gpiod.request_lines(path, consumer=consumer, config={
+            offset: gpiod.LineSettings(direction=Direction.INPUT, edge_detection=Edge.RISING)})
+    except OSError as exc:
+        raise _device_error("gpio", path, exc) from None
+    return GpioDataReady(request)

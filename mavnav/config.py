@@ -37,6 +37,8 @@ class ImuConfig:
     sample_rate_hz: float = setting(819.2, min=1.0, max=819.2, unit="Hz")
     rotation: str = setting("NONE", choices=ROTATION_NAMES,
                             doc="board mounting, ArduPilot AHRS_ORIENTATION names (e.g. ROLL_180, YAW_90)")
+    data_ready_gpio: str = setting("", doc="DIO1 data-ready line as /dev/gpiochipN:LINE (extra 'gpio'); "
+                                          "empty: poll at the sample rate")
 
 
 @dataclass(frozen=True)

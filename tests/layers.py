@@ -8,7 +8,7 @@ import is placed in a layer by its dotted name:
 - Nothing imports ``sitl`` except ``sitl`` itself, tests, and the CLI's sitl command.
 - The live bridge (``mavnav/bridge``) never imports the log tools (``mavnav/logs``).
 - ``estimator`` imports no I/O module (serial, socket, spidev, smbus2, pymavlink, ...).
-- Only ``drivers/linux.py`` imports spidev, smbus2 or serial.
+- Only ``drivers/linux.py`` imports spidev, smbus2, serial or gpiod.
 - Nothing imports a bare ``drivers``, ``estimator`` or ``sitl``: those names are not installed.
 """
 
@@ -21,7 +21,7 @@ PACKAGES = ("mavnav", "drivers", "estimator", "sitl")
 SITL_ALLOWED = ("mavnav/commands/sitl_cmd.py",)
 IO_MODULES = ("serial", "socket", "spidev", "smbus2", "pymavlink", "selectors", "asyncio", "subprocess",
               "time", "os", "io", "pathlib", "tomllib", "tomli")
-DEVICE_MODULES = ("spidev", "smbus2", "serial")
+DEVICE_MODULES = ("spidev", "smbus2", "serial", "gpiod")
 APPLICATION = ("mavnav", "bridge", "logs")
 UNINSTALLED = ("drivers", "estimator", "sitl")
 FORBIDDEN = {

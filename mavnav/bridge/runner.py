@@ -1,8 +1,9 @@
 """Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
 
-The IMU timer paces everything: each IMU period it reads the IMU and feeds the estimator; every
-``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one PARAM_VALUE of a
-list download) and polls the GPS and the sonar (the GPS port is reopened
+The IMU paces everything: each sample — on its DIO1 data-ready edge when ``imu.data_ready_gpio``
+is configured, else on a timer at the sample rate (polling) — it reads the IMU and feeds the
+estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one
+PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
 watched (TCP, whose socket changes on reconnect, is polled every 5 ms), plus an optional status
@@ -31,7 +32,11 @@ class Navigator:
         self.imu, self.gps, self.sonar = imu, gps, sonar
         self._out = out
         t0 = loop.clock.now_us() if start_us is None else start_us
-        loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
+        self.data_ready = getattr(imu, "data_ready", None)
+        if self.data_ready is not None:
+            loop.watch(self.data_ready, self.on_data_ready)     # each sample read when the chip says so
+        else:
+            loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
         self._tick_every = max(1, round(imu_rate_hz / status_rate_hz))
         self._bus_faults = 0
         self._count = 0
@@ -46,6 +51,11 @@ class Navigator:
         if status_every_s > 0:
             loop.every(status_every_s * 1e6, self.print_status, t0 + round(status_every_s * 1e6), priority=7)
         self._last_counts = (0, 0, 0, t0)
+
+    def on_data_ready(self) -> None:
+        """DIO1 rose: one sample is ready (several edges at once: the loop was late; read the newest)."""
+        self.data_ready.drain()
+        self.on_imu_tick()
 
     def on_imu_tick(self) -> None:
         self.read_imu()

@@ -42,10 +42,11 @@ def link_urls(config, args: argparse.Namespace) -> list[str]:
 
 
 def open_drivers(config, clock):
-    from mavnav.drivers.linux import LinuxI2c, LinuxSpi, serial_opener
+    from mavnav.drivers.linux import LinuxI2c, LinuxSpi, open_data_ready, serial_opener
 
+    drdy = open_data_ready(config.imu.data_ready_gpio) if config.imu.data_ready_gpio else None
     imu = Adis16407(LinuxSpi(config.imu.spi_device, config.imu.spi_speed_hz), clock, config.imu.gyro_range_dps,
-                    config.imu.rotation)
+                    config.imu.rotation, drdy)
     imu.start()
     g = config.gps
     gps = Ls20031(serial_opener(g.device), clock, g.baud, g.boot_bauds, g.rate_hz, g.sentences == "GGA+RMC",

@@ -44,6 +44,9 @@ class FakeAdis16407:
         self._regs: dict[int, int] = {}
         self._power_on_defaults()
         self.alarm_bits = 0              # DIAG_STAT bits to report (EA set while nonzero)
+        self.data_ready = None           # a FakeLineRequest on DIO1 (sitl/devices/gpio.py), raised per sample
+        self.latched = 0
+        self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
         self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
         self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
 
@@ -125,6 +128,9 @@ class FakeAdis16407:
               supply_v: float = 5.0) -> None:
         """Latch one internal sample into the output registers and set ND on each."""
         regs = self._regs_by_range[self.gyro_range_dps]
+        self.latched += 1
+        if self._regs[chip.XGYRO_OUT] & chip.ND_BIT:
+            self.unread += 1
         if self._c_sb is not None:
             gyro_rad_s, accel_m_s2, mag_gauss = (rotate(self._c_sb, tuple(v)) for v in (gyro_rad_s, accel_m_s2,
                                                                                          mag_gauss))
@@ -141,6 +147,9 @@ class FakeAdis16407:
         self._regs[chip.SUPPLY_OUT] = encode(regs[12], supply_v) | chip.ND_BIT
         if self.alarm_bits:
             self._regs[chip.DIAG_STAT] |= self.alarm_bits
+        msc = self._regs[chip.MSC_CTRL]
+        if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:   # enabled, high, DIO1
+            self.data_ready.rising_edge()
 
 
 def clip(value: float, limit: float) -> float:
