@@ -65,6 +65,11 @@ class SteppedClock:
             self._t_us = int(t_us)
 
 
+def thread_cpu_us() -> int:
+    """CPU time used by the calling thread, µs (for benchmarks: the bridge's share of a core)."""
+    return time.thread_time_ns() // 1000
+
+
 def wall_time_us() -> int:
     """UTC wall-clock time in µs. Only for MAVLink signing timestamps, which the protocol defines
     from 2015-01-01 UTC; everything else uses a monotonic :class:`Clock`."""

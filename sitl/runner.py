@@ -97,6 +97,18 @@ class ErrorLog:
         return {k: (float(np.sqrt(np.mean(x ** 2))), float(np.max(x))) for k, x in rows.items()}
 
 
+def sample_errors(ekf, world: World, errors: ErrorLog, truth=None) -> None:
+    """Append the estimate's errors versus the truth now (nothing before the filter starts)."""
+    if not ekf.initialized:
+        return
+    truth = truth or world.truth()
+    x = ekf.x                                  # one read: another thread may replace it (--realtime)
+    est = euler_from_quat(x[6:10])
+    tru = euler_from_quat(truth.quat)
+    errors.append(truth.t_s, x[0:3] - truth.pos_ned, x[3:6] - truth.vel_ned,
+                  [wrap_pi(float(e - t)) for e, t in zip(est, tru, strict=True)])
+
+
 class SitlRun:
     def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
         self.config, self.options, self._out = config, options, out
@@ -153,13 +165,7 @@ class SitlRun:
         truth = self.world.truth()
         if self.recorder is not None:
             self.recorder.truth(self.clock.now_us(), truth.pos_ned, truth.vel_ned, truth.quat, truth.gyro_frd)
-        if not ekf.initialized:
-            return
-        pos = ekf.position_ned
-        est = euler_from_quat(ekf.quaternion)
-        tru = euler_from_quat(truth.quat)
-        self.errors.append(truth.t_s, pos - truth.pos_ned, ekf.velocity_ned - truth.vel_ned,
-                           [wrap_pi(float(e - t)) for e, t in zip(est, tru, strict=True)])
+        sample_errors(ekf, self.world, self.errors, truth)
 
     def _status(self) -> None:
         if not len(self.errors._t):

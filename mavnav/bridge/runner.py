@@ -22,6 +22,7 @@ from mavnav.bridge.loop import EventLoop
 
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000
+DATA_READY_TIMEOUT_US = 10_000   # no edge for this long: poll the IMU (a broken line must not stop the filter)
 
 
 class Navigator:
@@ -33,8 +34,11 @@ class Navigator:
         self._out = out
         t0 = loop.clock.now_us() if start_us is None else start_us
         self.data_ready = getattr(imu, "data_ready", None)
+        self.data_ready_timeouts = 0
+        self._last_edge_us = t0
         if self.data_ready is not None:
             loop.watch(self.data_ready, self.on_data_ready)     # each sample read when the chip says so
+            loop.every(DATA_READY_TIMEOUT_US, self._data_ready_watchdog, t0 + DATA_READY_TIMEOUT_US, priority=2)
         else:
             loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
         self._tick_every = max(1, round(imu_rate_hz / status_rate_hz))
@@ -55,7 +59,13 @@ class Navigator:
     def on_data_ready(self) -> None:
         """DIO1 rose: one sample is ready (several edges at once: the loop was late; read the newest)."""
         self.data_ready.drain()
+        self._last_edge_us = self.loop.clock.now_us()
         self.on_imu_tick()
+
+    def _data_ready_watchdog(self) -> None:
+        if self.loop.clock.now_us() - self._last_edge_us >= DATA_READY_TIMEOUT_US:
+            self.data_ready_timeouts += 1
+            self.on_imu_tick()                  # the polling fallback, at 100 Hz, until edges return
 
     def on_imu_tick(self) -> None:
         self.read_imu()

@@ -46,6 +46,7 @@ class FakeAdis16407:
         self.alarm_bits = 0              # DIAG_STAT bits to report (EA set while nonzero)
         self.data_ready = None           # a FakeLineRequest on DIO1 (sitl/devices/gpio.py), raised per sample
         self.latched = 0
+        self.last_latch_us = 0
         self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
         self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
         self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
@@ -129,6 +130,7 @@ class FakeAdis16407:
         """Latch one internal sample into the output registers and set ND on each."""
         regs = self._regs_by_range[self.gyro_range_dps]
         self.latched += 1
+        self.last_latch_us = self._clock.now_us()
         if self._regs[chip.XGYRO_OUT] & chip.ND_BIT:
             self.unread += 1
         if self._c_sb is not None:

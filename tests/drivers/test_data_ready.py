@@ -34,7 +34,7 @@ def readable(line) -> bool:
 def test_each_latched_sample_raises_the_line_once_and_reading_it_clears_it():
     clock, fake, line, imu = started()
     assert fake._regs[chip.MSC_CTRL] & 0x7 == chip.MSC_CTRL_DATA_READY and not readable(line)
-    for k in range(3):
+    for _ in range(3):
         clock.advance_us(1221)
         fake.latch((0.0, 0.0, 0.0), (0.0, 0.0, -G), (0.2, 0.0, 0.4), 90_000.0)
         assert readable(line)

@@ -1,0 +1,120 @@
+"""``mavnav sitl --realtime``: the simulated vehicle on the wall clock, so a stall is a stall.
+
+The world (truth, sensor models, fake devices) and the fake autopilot run in their own thread on
+``time.monotonic_ns`` (:class:`mavnav.drivers.clock.MonotonicClock`); the bridge runs on its own
+event loop on the same clock, in the calling thread, and reads each IMU sample on the fake
+ADIS16407's DIO1 data-ready line (a fake gpiod request), exactly as ``mavnav run`` reads the chip.
+Nothing is stepped: if the bridge's loop stalls, the fake latches its next samples anyway and
+counts the ones overwritten unread (``world.imu.unread``), and ODOMETRY is late at the receiver.
+
+Measured here for the load tests and benchmarks: the loop latency (the fake's latch to the
+driver's read of that sample, µs), the bridge thread's CPU time, and the errors versus truth
+(sampled at 10 Hz in the world's thread, so they cost the bridge nothing).
+"""
+
+from __future__ import annotations
+
+import threading
+from array import array
+
+from mavnav.bridge.app import build_bridge
+from mavnav.bridge.links import open_link
+from mavnav.bridge.loop import EventLoop, RealWaiter
+from mavnav.bridge.runner import Navigator
+from mavnav.config import Config
+from mavnav.drivers.adis16407 import Adis16407
+from mavnav.drivers.clock import MonotonicClock, thread_cpu_us
+from mavnav.drivers.linux import GpioDataReady
+from mavnav.drivers.ls20031 import Ls20031
+from mavnav.drivers.mb1242 import Mb1242
+from mavnav.estimator.geodesy import GeoOrigin
+from mavnav.magnetic import EarthField
+from mavnav.sitl.autopilot import FakeAutopilot
+from mavnav.sitl.devices.gpio import FakeLineRequest
+from mavnav.sitl.devices.ls20031 import FakeSerialLink
+from mavnav.sitl.runner import MAGNETIC_EPOCH_YEAR, ErrorLog, SitlOptions, sample_errors
+from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
+from mavnav.sitl.world import GEOID_SEPARATION_M, World
+
+
+class RealtimeSitl:
+    """The same parts as :class:`mavnav.sitl.runner.SitlRun`, on real time in two threads."""
+
+    def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
+        self.config, self.options, self._out = config, options, out
+        self.clock = MonotonicClock()
+        self.trajectory = scenario(options.scenario)
+        s = config.sitl
+        self.truth_origin = GeoOrigin(s.start_lat_deg, s.start_lon_deg, s.start_alt_m + GEOID_SEPARATION_M)
+        earth = EarthField()
+        field_at = earth.at(s.start_lat_deg, s.start_lon_deg, s.start_alt_m, MAGNETIC_EPOCH_YEAR)
+        self.world = World(self.clock, self.trajectory, self.truth_origin, field_at.field_ned_gauss, options.seed,
+                           GPS_OUTAGES.get(options.scenario))
+        self.autopilot = None if options.autopilot else FakeAutopilot(self.clock, keep=options.keep_messages)
+        urls = [options.autopilot or self.autopilot.url] + ([options.gcs] if options.gcs else [])
+        self.links = [open_link(u) for u in urls]
+
+        def declination(lat, lon, alt):
+            return earth.at(lat, lon, alt, MAGNETIC_EPOCH_YEAR).declination_rad
+
+        self.bridge = build_bridge(config, self.clock, self.links, declination, options.params_file)
+        c = config
+        self.world.imu.mount(options.imu_mounting or c.imu.rotation)
+        self.world.imu.data_ready = FakeLineRequest()
+        self.data_ready = GpioDataReady(self.world.imu.data_ready)
+        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation, self.data_ready)
+        self.imu.start()                          # a real 300 ms reset wait
+        self.gps_link = FakeSerialLink(self.world.gps)
+        self.gps = Ls20031(self.gps_link, self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,
+                           c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
+        self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
+                            c.sonar.min_range_m, c.sonar.max_range_m)
+        self.world.restart_time()
+        self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
+        self.world.attach(self.world_loop)
+        if self.autopilot is not None:
+            self.autopilot.attach(self.world_loop)
+        self.errors = ErrorLog()
+        self.world_loop.every(100_000, lambda: sample_errors(self.bridge.ekf, self.world, self.errors), priority=8)
+        self.loop = EventLoop(self.clock, RealWaiter(self.clock))
+        self.latency_us = array("q")              # latch → read of each sample the bridge read
+        self._read = self.imu.read
+        self.imu.read = self._timed_read          # instance attribute: the Navigator calls this one
+        self.navigator = Navigator(self.bridge, self.loop, self.imu, self.gps, self.sonar, c.imu.sample_rate_hz,
+                                   c.mavlink.status_rate_hz, 1.0 if options.status else 0.0, out)
+        self.bridge_cpu_us = 0
+        self.wall_us = 0
+
+    @property
+    def duration_s(self) -> float:
+        return self.options.duration_s or self.trajectory.duration_s
+
+    def _timed_read(self):
+        sample = self._read()
+        if sample is not None:
+            self.latency_us.append(self.clock.now_us() - self.world.imu.last_latch_us)
+        return sample
+
+    def run(self) -> dict[str, tuple[float, float]]:
+        start = self.clock.now_us()
+        end = start + round(self.duration_s * 1e6)
+        world = threading.Thread(target=self.world_loop.run, kwargs={"until_us": end + 50_000}, name="sitl-world",
+                                 daemon=True)
+        world.start()
+        cpu0 = thread_cpu_us()
+        try:
+            self.loop.run(until_us=end)
+        finally:
+            self.bridge_cpu_us = thread_cpu_us() - cpu0
+            self.wall_us = self.clock.now_us() - start
+            self.world_loop.stop()
+            world.join(5.0)
+        return self.errors.table()
+
+    def close(self) -> None:
+        self.gps.close()
+        for link in self.links:
+            link.close()
+        if self.autopilot is not None:
+            self.autopilot.close()
+        self.data_ready.close()
