@@ -135,12 +135,16 @@ class GpioDataReady:
 
     def __init__(self, request) -> None:
         self._request = request
+        self.first_edge_us = 0      # kernel stamp (CLOCK_MONOTONIC) of the oldest edge of the last drain
 
     def fileno(self) -> int:
         return self._request.fd
 
     def drain(self) -> int:
-        return len(self._request.read_edge_events())
+        events = self._request.read_edge_events()
+        if events:
+            self.first_edge_us = events[0].timestamp_ns // 1000
+        return len(events)
 
     def close(self) -> None:
         self._request.release()

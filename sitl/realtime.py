@@ -7,8 +7,11 @@ ADIS16407's DIO1 data-ready line (a fake gpiod request), exactly as ``mavnav run
 Nothing is stepped: if the bridge's loop stalls, the fake latches its next samples anyway and
 counts the ones overwritten unread (``world.imu.unread``), and ODOMETRY is late at the receiver.
 
-Measured here for the load tests and benchmarks: the loop latency (the fake's latch to the
-driver's read of that sample, µs), the bridge thread's CPU time, and the errors versus truth
+The IMU samples (truth and error models) are computed before the run starts and the world's
+thread only latches them on time, so the simulator's own cost does not blur the bridge's timing.
+Measured here for the load tests and benchmarks: the loop latency (from the oldest pending
+data-ready edge's stamp to the callback that reads it, µs, as the Navigator measures it on a
+real chip too), the bridge thread's CPU time, and the errors versus truth
 (sampled at 10 Hz in the world's thread, so they cost the bridge nothing).
 """
 
@@ -60,7 +63,7 @@ class RealtimeSitl:
         self.bridge = build_bridge(config, self.clock, self.links, declination, options.params_file)
         c = config
         self.world.imu.mount(options.imu_mounting or c.imu.rotation)
-        self.world.imu.data_ready = FakeLineRequest()
+        self.world.imu.data_ready = FakeLineRequest(self.clock)
         self.data_ready = GpioDataReady(self.world.imu.data_ready)
         self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation, self.data_ready)
         self.imu.start()                          # a real 300 ms reset wait
@@ -69,19 +72,22 @@ class RealtimeSitl:
                            c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
         self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
                             c.sonar.min_range_m, c.sonar.max_range_m)
-        self.world.restart_time()
         self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
-        self.world.attach(self.world_loop)
+        self._imu_period_us = 1e6 / self.world.imu_model.errors.rate_hz
+        self._imu_samples = self._precompute_imu(self.duration_s + 1.0)
+        self.world.restart_time()
+        t0 = self.clock.now_us()
+        self.world_loop.every(self._imu_period_us, self._latch_imu, t0, priority=1)
+        self.world_loop.every(1e6 / self.world.gps_model.errors.rate_hz, self.world.update_gps, t0, priority=1)
+        self.world_loop.every(10_000, self.world.update_sonar, t0, priority=1)
         if self.autopilot is not None:
             self.autopilot.attach(self.world_loop)
         self.errors = ErrorLog()
         self.world_loop.every(100_000, lambda: sample_errors(self.bridge.ekf, self.world, self.errors), priority=8)
         self.loop = EventLoop(self.clock, RealWaiter(self.clock))
-        self.latency_us = array("q")              # latch → read of each sample the bridge read
-        self._read = self.imu.read
-        self.imu.read = self._timed_read          # instance attribute: the Navigator calls this one
         self.navigator = Navigator(self.bridge, self.loop, self.imu, self.gps, self.sonar, c.imu.sample_rate_hz,
                                    c.mavlink.status_rate_hz, 1.0 if options.status else 0.0, out)
+        self.latency_us = self.navigator.latency_log = array("q")   # oldest pending edge → its callback
         self.bridge_cpu_us = 0
         self.wall_us = 0
 
@@ -89,11 +95,23 @@ class RealtimeSitl:
     def duration_s(self) -> float:
         return self.options.duration_s or self.trajectory.duration_s
 
-    def _timed_read(self):
-        sample = self._read()
-        if sample is not None:
-            self.latency_us.append(self.clock.now_us() - self.world.imu.last_latch_us)
-        return sample
+    def _precompute_imu(self, seconds: float) -> list:
+        """(gyro, accel, mag, pressure) for every IMU sample of the run, computed before it.
+
+        The world is open loop (the truth does not depend on the estimate), so the costly part of
+        a sample — the trajectory and the error models, ≈ 0.2 ms in Python — is done ahead, and the
+        world's thread only latches on time (≈ 0.03 ms), as a chip on its own clock would."""
+        n = int(seconds * 1e6 / self._imu_period_us) + 1
+        out = []
+        for k in range(n):
+            truth = self.trajectory.state(k * self._imu_period_us / 1e6)
+            gyro, accel, mag, pressure = self.world.imu_model.sample(truth)
+            out.append((tuple(map(float, gyro)), tuple(map(float, accel)), tuple(map(float, mag)), float(pressure)))
+        return out
+
+    def _latch_imu(self) -> None:
+        k = min(len(self._imu_samples) - 1, round(self.world.t_s() * 1e6 / self._imu_period_us))
+        self.world.imu.latch(*self._imu_samples[k], 30.0, 5.0)   # the sonar computes its own truth
 
     def run(self) -> dict[str, tuple[float, float]]:
         start = self.clock.now_us()

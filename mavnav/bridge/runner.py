@@ -35,6 +35,8 @@ class Navigator:
         t0 = loop.clock.now_us() if start_us is None else start_us
         self.data_ready = getattr(imu, "data_ready", None)
         self.data_ready_timeouts = 0
+        self.max_loop_latency_us = 0
+        self.latency_log = None            # an array('q') to keep every edge's loop latency (benchmarks)
         self._last_edge_us = t0
         if self.data_ready is not None:
             loop.watch(self.data_ready, self.on_data_ready)     # each sample read when the chip says so
@@ -59,7 +61,12 @@ class Navigator:
     def on_data_ready(self) -> None:
         """DIO1 rose: one sample is ready (several edges at once: the loop was late; read the newest)."""
         self.data_ready.drain()
-        self._last_edge_us = self.loop.clock.now_us()
+        now = self._last_edge_us = self.loop.clock.now_us()
+        # how late the loop answered the chip: from the oldest pending edge's kernel stamp
+        latency = now - getattr(self.data_ready, "first_edge_us", now)
+        self.max_loop_latency_us = max(self.max_loop_latency_us, latency)
+        if self.latency_log is not None:
+            self.latency_log.append(latency)
         self.on_imu_tick()
 
     def _data_ready_watchdog(self) -> None:

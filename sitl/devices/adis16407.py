@@ -16,6 +16,7 @@ range (±350 °/s at the 300 °/s setting, ±18 g), as the sensing elements do, 
 
 from __future__ import annotations
 
+import functools
 import math
 
 from mavnav.drivers import adis16407 as chip
@@ -48,6 +49,7 @@ class FakeAdis16407:
         self.latched = 0
         self.last_latch_us = 0
         self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
+        self.bunched = 0                 # overwritten unread less than half a period after they were latched
         self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
         self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
 
@@ -130,28 +132,47 @@ class FakeAdis16407:
         """Latch one internal sample into the output registers and set ND on each."""
         regs = self._regs_by_range[self.gyro_range_dps]
         self.latched += 1
-        self.last_latch_us = self._clock.now_us()
+        now = self._clock.now_us()
         if self._regs[chip.XGYRO_OUT] & chip.ND_BIT:
-            self.unread += 1
+            # overwritten unread: lost by the reader if it had half a period to read it; a latch
+            # that came early (a late simulator catching up) is the simulator's fault, counted apart
+            if now - self.last_latch_us >= 0.5 * self.sample_period_us:
+                self.unread += 1
+            else:
+                self.bunched += 1
+        self.last_latch_us = now
         if self._c_sb is not None:
             gyro_rad_s, accel_m_s2, mag_gauss = (rotate(self._c_sb, tuple(v)) for v in (gyro_rad_s, accel_m_s2,
                                                                                          mag_gauss))
         g_max, a_max = chip.GYRO_FULL_SCALE_RAD_S[self.gyro_range_dps], chip.ACCEL_FULL_SCALE_M_S2
-        values = [*(clip(v, g_max) for v in gyro_rad_s), *(clip(v, a_max) for v in accel_m_s2), *mag_gauss]
+        values = (*(clip(v, g_max) for v in gyro_rad_s), *(clip(v, a_max) for v in accel_m_s2), *mag_gauss,
+                  temperature_c, supply_v)
         pressure_lsb = max(0.0, pressure_pa) / chip.BARO_PA_PER_LSB
         baro_hi = min(int(pressure_lsb), 0xFFFF)
         baro_lo = min(int(round((pressure_lsb - baro_hi) * 256)), 255) << 8
-        for reg, value in zip(regs[:9], values, strict=True):
-            self._regs[reg.address] = encode(reg, value) | chip.ND_BIT
-        self._regs[chip.BARO_OUT] = baro_hi
-        self._regs[chip.BARO_OUTL] = baro_lo
-        self._regs[chip.TEMP_OUT] = encode(regs[11], temperature_c) | chip.ND_BIT
-        self._regs[chip.SUPPLY_OUT] = encode(regs[12], supply_v) | chip.ND_BIT
+        out = self._regs
+        for (address, lo, hi, scale, offset, mask), value in zip(_encode_table(regs), values, strict=True):
+            raw = (value - offset) / scale
+            # :func:`encode`, inlined (819.2 times a second in --realtime); tests hold the two equal
+            out[address] = (0 if raw != raw else max(lo, min(hi, round(raw)))) & mask | chip.ND_BIT
+        out[chip.BARO_OUT] = baro_hi
+        out[chip.BARO_OUTL] = baro_lo
         if self.alarm_bits:
             self._regs[chip.DIAG_STAT] |= self.alarm_bits
         msc = self._regs[chip.MSC_CTRL]
         if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:   # enabled, high, DIO1
             self.data_ready.rising_edge()
+
+
+@functools.lru_cache(maxsize=4)
+def _encode_table(regs: tuple[chip.Register, ...]) -> tuple[tuple[int, int, int, float, float, int], ...]:
+    """(address, lowest raw, highest raw, scale, offset, mask) of the flagged output registers, in
+    :meth:`FakeAdis16407.latch`'s value order: 9 inertial/magnetic, temperature, supply."""
+    table = []
+    for reg in (*regs[:9], regs[11], regs[12]):
+        lo, hi = (-(1 << (reg.bits - 1)), (1 << (reg.bits - 1)) - 1) if reg.signed else (0, (1 << reg.bits) - 1)
+        table.append((reg.address, lo, hi, reg.scale, reg.offset, (1 << reg.bits) - 1))
+    return tuple(table)
 
 
 def clip(value: float, limit: float) -> float:

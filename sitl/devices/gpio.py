@@ -18,10 +18,13 @@ from mavnav.drivers.buses import BusProtocolError
 class EdgeEvent:
     line_offset: int
     line_seqno: int
+    timestamp_ns: int        # CLOCK_MONOTONIC, as the kernel stamps gpiod edge events by default
 
 
 class FakeLineRequest:
-    def __init__(self, offset: int = 0) -> None:
+    def __init__(self, clock, offset: int = 0) -> None:
+        self._clock = clock
+        self._stamps: list[int] = []
         self._r, self._w = os.pipe()
         os.set_blocking(self._r, False)
         os.set_blocking(self._w, False)
@@ -36,9 +39,11 @@ class FakeLineRequest:
 
     def rising_edge(self) -> None:
         self.edges += 1
+        self._stamps.append(self._clock.now_us() * 1000)    # before the byte: the reader may be another thread
         try:
             os.write(self._w, b"\x01")
         except BlockingIOError:
+            self._stamps.pop()
             self.overflows += 1
 
     def read_edge_events(self) -> list[EdgeEvent]:
@@ -48,7 +53,8 @@ class FakeLineRequest:
             data = os.read(self._r, 4096)
         except BlockingIOError:
             raise BusProtocolError("gpiod: read_edge_events with no event pending (it would block)") from None
-        return [EdgeEvent(self.offset, self.edges - len(data) + k + 1) for k in range(len(data))]
+        stamps, self._stamps = self._stamps[:len(data)], self._stamps[len(data):]
+        return [EdgeEvent(self.offset, self.edges - len(data) + k + 1, t) for k, t in enumerate(stamps)]
 
     def release(self) -> None:
         if not self.released:

@@ -97,3 +97,17 @@ def test_a_rotated_board_without_the_rotation_setting_reads_the_chips_axes():
     _, fake, imu = started(mounting="ROLL_180")
     fake.latch(*LEVEL)
     assert imu.read().accel_m_s2[2] == pytest.approx(G, abs=0.02)         # upside down: +1 g on z
+
+
+def test_the_fakes_inlined_encoder_is_encode():
+    from mavnav.sitl.devices.adis16407 import clip, encode
+
+    _, fake, _ = started()
+    regs = chip.output_registers(300)
+    gyro, accel, mag = (0.1, -7.5, 3.0), (200.0, -0.3, -1e9), (0.2, -0.05, float("nan"))
+    fake.latch(gyro, accel, mag, 91_500.0, 31.0, 5.02)
+    limits = [chip.GYRO_FULL_SCALE_RAD_S[300]] * 3 + [chip.ACCEL_FULL_SCALE_M_S2] * 3 + [math.inf] * 3
+    for reg, value, limit in zip(regs[:9], (*gyro, *accel, *mag), limits, strict=True):
+        assert fake._regs[reg.address] == encode(reg, clip(value, limit)) | chip.ND_BIT, reg.name
+    assert fake._regs[chip.TEMP_OUT] == encode(regs[11], 31.0) | chip.ND_BIT
+    assert fake._regs[chip.SUPPLY_OUT] == encode(regs[12], 5.02) | chip.ND_BIT

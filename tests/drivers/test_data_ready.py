@@ -18,7 +18,7 @@ G = 9.80665
 def started():
     clock = SteppedClock(1_000_000)
     fake = FakeAdis16407(clock, powered_at_us=0)
-    fake.data_ready = FakeLineRequest(17)
+    fake.data_ready = FakeLineRequest(clock, 17)
     line = GpioDataReady(fake.data_ready)
     imu = Adis16407(fake, clock, data_ready=line)
     imu.start()
@@ -79,7 +79,7 @@ def test_a_chip_that_does_not_keep_msc_ctrl_fails_start():
     fake._regs[chip.MSC_CTRL] = 0
     fake._power_on_defaults = lambda: None
     with pytest.raises(ImuError, match="MSC_CTRL"):
-        Adis16407(fake, clock, data_ready=GpioDataReady(FakeLineRequest())).start()
+        Adis16407(fake, clock, data_ready=GpioDataReady(FakeLineRequest(clock))).start()
 
 
 def test_gpio_spec_is_checked():

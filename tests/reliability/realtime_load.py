@@ -1,0 +1,169 @@
+"""Load on ``mavnav sitl --realtime``: wall-clock runs that can fail.
+
+Cases (each ``seconds`` of real time, hover scenario):
+
+- ``quiet``: nothing but the fake autopilot (the reference);
+- ``flood``: 10 000 MAVLink messages/s sent to the GCS link (UDP on 127.0.0.1);
+- ``gcs-never-reads``: the GCS is a TCP peer that accepts and never reads, so our socket's send
+  buffer fills;
+- ``autopilot-not-drained``: the fake autopilot stops reading its pty, so the serial link's output
+  fills (the non-blocking write is links.py's; this measures it); ODOMETRY is then measured at a
+  UDP ground station.
+
+Each reports IMU samples lost by the fake's own count (latched, then overwritten unread), the
+loop latency (latch → read of a sample; p99 and worst), the ODOMETRY rate at the receiver and
+the bridge thread's CPU share. ``stall_ms`` adds a sleep to every link read: the proof that the
+limits catch a stalled loop.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavnav.config import load_config
+from mavnav.sitl.realtime import RealtimeSitl
+from mavnav.sitl.runner import SitlOptions
+from tests.mavnav.bridge.harness import config_copy, free_udp_port
+
+LIMITS = {"imu_lost": 0, "odometry_hz": 29.0, "latency_p99_us": 2000.0}
+CASES = ("quiet", "flood", "gcs-never-reads", "autopilot-not-drained")
+FLOOD_RATE = 10_000
+
+
+class OdometryReceiver:
+    """A UDP ground station in its own thread: counts ODOMETRY by arrival time."""
+
+    def __init__(self) -> None:
+        self.port = free_udp_port()
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1", self.port))
+        self._sock.settimeout(0.05)
+        self._mav = mavlink2.MAVLink(None)
+        self._mav.robust_parsing = True
+        self.arrivals: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self._sock.recv(65536)
+            except OSError:
+                continue
+            for msg in self._mav.parse_buffer(data) or []:
+                if msg.get_type() == "ODOMETRY":
+                    self.arrivals.append(time.monotonic())
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sock.close()
+
+
+_FLOOD_CHILD = """
+import socket, sys, time
+from pymavlink.dialects.v20 import common as mavlink2
+mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+frames = [mav.heartbeat_encode(6, 8, 0, 0, 4).pack(mav),
+          mav.param_request_read_encode(1, 191, b"EKF_SONAR_SIG", -1).pack(mav),
+          mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav)]
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+address, rate, seconds = ("127.0.0.1", {port}), {rate}, {seconds}
+sent, t0 = 0, time.monotonic()
+while time.monotonic() - t0 < seconds:
+    due = int((time.monotonic() - t0) * rate)
+    while sent < due:
+        s.sendto(frames[sent % 3], address)
+        sent += 1
+    time.sleep(0.001)
+print(sent, flush=True)
+"""
+
+
+def flood_sender(port: int, seconds: float) -> subprocess.Popen:
+    """A ground station flooding ``port`` from its own process (its own core, not our GIL)."""
+    code = _FLOOD_CHILD.format(port=port, rate=FLOOD_RATE, seconds=seconds)
+    return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+
+
+def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
+    """Messages per second after the first ``skip_s`` seconds of them (the filter's start)."""
+    steady = [t for t in arrivals if arrivals and t >= arrivals[0] + skip_s]
+    return (len(steady) - 1) / (steady[-1] - steady[0]) if len(steady) > 2 else 0.0
+
+
+def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0) -> dict:
+    if case not in CASES:
+        raise ValueError(f"unknown case {case!r}: expected one of {CASES}")
+    receiver = server = None
+    gcs = ""
+    if case == "flood":
+        gcs = "udpout:127.0.0.1:9"               # the flood goes to the link's own port
+    elif case == "gcs-never-reads":
+        server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)                          # the kernel accepts; nobody ever reads
+        gcs = f"tcp:127.0.0.1:{server.getsockname()[1]}"
+    elif case == "autopilot-not-drained":
+        receiver = OdometryReceiver()
+        gcs = f"udpout:127.0.0.1:{receiver.port}"
+    config = load_config(config_copy(tmp))
+    sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False))
+    if case == "autopilot-not-drained":
+        sim.autopilot.pump = lambda: None         # attached by name at construction: replace the timer's target
+        sim.world_loop._timers = [(*t[:5], sim.autopilot.pump if getattr(t[5], "__name__", "") == "pump" else t[5])
+                                  for t in sim.world_loop._timers]
+    if stall_ms > 0:
+        read_link = sim.navigator.read_link
+
+        def stalled(link):
+            time.sleep(stall_ms / 1000.0)         # a blocking read: what links must never do
+            read_link(link)
+        sim.navigator.read_link = stalled
+    sender = flood_sender(sim.links[1].local_address[1], seconds + 1.0) if case == "flood" else None
+    sent = 0
+    try:
+        sim.run()
+    finally:
+        if sender is not None:
+            out, _ = sender.communicate(timeout=30)
+            sent = int(out.strip() or 0)
+        sim.close()
+        if receiver is not None:
+            receiver.close()
+        if server is not None:
+            server.close()
+    if receiver is not None:
+        odometry = rate_hz(receiver.arrivals)
+    else:
+        odometry = rate_hz([t / 1e6 for t, m in sim.autopilot.received if m.get_type() == "ODOMETRY"])
+    lat = np.frombuffer(sim.latency_us, dtype=np.int64) if len(sim.latency_us) else np.zeros(1, dtype=np.int64)
+    fake = sim.world.imu
+    return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_latched": fake.latched,
+            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu, "imu_bunched": fake.bunched,
+            "world_overruns": sim.world_loop.overruns, "latency_p50_us": float(np.percentile(lat, 50)),
+            "latency_p99_us": float(np.percentile(lat, 99)), "latency_max_us": int(lat.max()),
+            "odometry_hz": odometry, "bridge_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),
+            "sent": sent, "messages_in": sim.bridge.stats.messages_in,
+            "drops": sum(link.stats.drops for link in sim.links),
+            "horizontal_rms_m": sim.errors.table().get("horizontal position m", (float("nan"),))[0]}
+
+
+def failures(r: dict) -> list[str]:
+    """The limits this run broke (empty: it passed)."""
+    out = []
+    if r["imu_lost"] > LIMITS["imu_lost"]:
+        out.append(f"{r['imu_lost']} IMU samples lost")
+    if r["odometry_hz"] < LIMITS["odometry_hz"]:
+        out.append(f"ODOMETRY {r['odometry_hz']:.1f} Hz")
+    if r["latency_p99_us"] > LIMITS["latency_p99_us"]:
+        out.append(f"loop latency p99 {r['latency_p99_us'] / 1000:.1f} ms")
+    return out
