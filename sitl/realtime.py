@@ -136,3 +136,13 @@ class RealtimeSitl:
         if self.autopilot is not None:
             self.autopilot.close()
         self.data_ready.close()
+
+
+def timing_summary(sim: RealtimeSitl) -> str:
+    """One line: samples lost by the fake's count, loop latency, the bridge thread's CPU share."""
+    lat = sorted(sim.latency_us) or [0]
+    p99 = lat[min(len(lat) - 1, round(0.99 * (len(lat) - 1)))]
+    fake = sim.world.imu
+    return (f"IMU: {fake.latched} latched, {fake.unread} lost (by the fake's count); loop latency p99 "
+            f"{p99 / 1000:.2f} ms, worst {lat[-1] / 1000:.2f} ms; bridge thread "
+            f"{100 * sim.bridge_cpu_us / max(1, sim.wall_us):.1f} % of one core")

@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the fake autopilot plays ArduCopter 4.7 or PX4 1.16 (default: mavlink.profile)")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument("--record", default="", metavar="FILE.tlog", help="record sensors, outputs and truth")
+    parser.add_argument("--realtime", action="store_true",
+                        help="wall clock: the simulated devices run in their own thread on time.monotonic_ns, the "
+                             "bridge reads the IMU on its data-ready line, so a stall is a stall")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,6 +45,9 @@ def run(args: argparse.Namespace) -> int:
     from mavnav.logs.compare import format_table
     from mavnav.sitl.runner import SitlOptions, SitlRun
 
+    if args.realtime and args.record:
+        print("error: --record is not available with --realtime (record a stepped run)", file=sys.stderr)
+        return 1
     try:
         config = load_config(args.config)
         s = config.sitl
@@ -50,13 +56,20 @@ def run(args: argparse.Namespace) -> int:
                               s.seed if args.seed is None else args.seed, s.gcs if args.gcs is None else args.gcs,
                               args.autopilot, not args.quiet, args.record, params_file=params_path(config),
                               fake_autopilot=args.fake_autopilot)
-        sim = SitlRun(config, options)
+        if args.realtime:
+            from mavnav.sitl.realtime import RealtimeSitl
+
+            sim = RealtimeSitl(config, options)
+        else:
+            sim = SitlRun(config, options)
     except (ConfigError, LinkError, SigningError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     links = ", ".join(link.name for link in sim.links)
-    print(f"mavnav sitl: scenario {options.scenario}, {sim.duration_s:.0f} s, seed {options.seed}, "
-          f"speedup {'max' if options.speedup == 0 else options.speedup}; links {links}", flush=True)
+    pace = "real time (wall clock)" if args.realtime else \
+        f"speedup {'max' if options.speedup == 0 else options.speedup}"
+    print(f"mavnav sitl: scenario {options.scenario}, {sim.duration_s:.0f} s, seed {options.seed}, {pace}; "
+          f"links {links}", flush=True)
     try:
         table = sim.run()
     except KeyboardInterrupt:
@@ -67,4 +80,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"Errors versus truth ({options.scenario}, seed {options.seed}, model {config.estimator.model}, "
           f"preset {config.estimator.preset}):")
     print(format_table(table))
+    if args.realtime:
+        from mavnav.sitl.realtime import timing_summary
+
+        print(timing_summary(sim))
     return 0
