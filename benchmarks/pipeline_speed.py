@@ -1,10 +1,13 @@
 """SITL pipeline speed: throughput at --speedup max, the simulator's cost apart, and the bridge's
-CPU share of one core at real time (819.2 Hz IMU).
+CPU share of one core at real time (819.2 Hz IMU) in ``mavnav sitl --realtime``.
 
-Every loop callback is timed with perf_counter and booked to the simulator (world, fake
-autopilot, error sampling) or to the bridge (IMU read through the driver and fake SPI, GPS and
-sonar polls, links, the bridge's timers). The fakes' register work is booked to the bridge
-because the drivers call it; on the Odroid that time is the real SPI/I2C ioctl instead.
+At --speedup max every loop callback is timed with perf_counter and booked to the simulator
+(world, fake autopilot, error sampling) or to the bridge (IMU read through the driver and fake
+SPI, GPS and sonar polls, links, the bridge's timers). In --realtime the simulator has its own
+thread, and the bridge's share is its thread's CPU time (``time.thread_time``: the event loop,
+its select() wake-ups and every callback included, the simulator excluded) over the wall time.
+The fakes' register work is booked to the bridge because the drivers call it; on the Odroid that
+time is the real SPI/I2C ioctl instead.
 
     python benchmarks/pipeline_speed.py [--scenario box] [--seconds 60] [--realtime-seconds 20]
 """
@@ -12,6 +15,7 @@ because the drivers call it; on the Odroid that time is the real SPI/I2C ioctl i
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import sys
 import tempfile
@@ -24,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from report import emit, header  # noqa: E402
 
 from mavnav.config import load_config  # noqa: E402
+from mavnav.sitl.realtime import RealtimeSitl, timing_summary  # noqa: E402
 from mavnav.sitl.runner import SitlOptions, SitlRun  # noqa: E402
 from tests.mavnav.bridge.harness import config_copy  # noqa: E402
 
@@ -55,6 +60,18 @@ def timed_run(scenario: str, seconds: float, speedup: float) -> tuple[dict, floa
     return dict(spent), cpu, wall
 
 
+def realtime_run(scenario: str, seconds: float) -> tuple[float, float, float, str]:
+    """(bridge thread CPU s, process CPU s, wall s, timing line) of a --realtime run."""
+    config = load_config(config_copy(Path(tempfile.mkdtemp())))
+    sim = RealtimeSitl(config, SitlOptions(scenario, seconds, 1.0, 1, gcs="", status=False))
+    cpu0 = time.process_time()
+    try:
+        sim.run()
+    finally:
+        sim.close()
+    return sim.bridge_cpu_us / 1e6, time.process_time() - cpu0, sim.wall_us / 1e6, timing_summary(sim)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="box")
@@ -63,9 +80,11 @@ def main() -> int:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     spent, cpu, wall = timed_run(args.scenario, args.seconds, 0.0)
-    rt_spent, rt_cpu, rt_wall = timed_run(args.scenario, args.realtime_seconds, 1.0)
+    load0 = os.getloadavg()[0]
+    rt_bridge, rt_cpu, rt_wall, timing = realtime_run(args.scenario, args.realtime_seconds)
+    load1 = os.getloadavg()[0]
     bridge_share_max = spent["bridge"] / args.seconds
-    bridge_share_rt = rt_spent["bridge"] / rt_wall
+    bridge_share_rt = rt_bridge / rt_wall
     lines = header("SITL pipeline speed", f"python benchmarks/pipeline_speed.py --scenario {args.scenario} "
                    f"--seconds {args.seconds:g} --realtime-seconds {args.realtime_seconds:g}",
                    f", max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB") + [
@@ -73,11 +92,14 @@ def main() -> int:
         "|---|---|---|---|---|---|---|",
         f"| --speedup max | {args.seconds:g} | {wall:.1f} | {args.seconds / wall:.2f} | {spent['simulator']:.1f} | "
         f"{spent['bridge']:.1f} | {100 * bridge_share_max:.1f} % (per simulated second) |",
-        f"| --speedup 1 | {args.realtime_seconds:g} | {rt_wall:.1f} | {args.realtime_seconds / rt_wall:.2f} | "
-        f"{rt_spent['simulator']:.1f} | {rt_spent['bridge']:.1f} | {100 * bridge_share_rt:.1f} % "
+        f"| --realtime | {args.realtime_seconds:g} | {rt_wall:.1f} | {args.realtime_seconds / rt_wall:.2f} | "
+        f"{rt_cpu - rt_bridge:.1f} (its thread) | {rt_bridge:.1f} (its thread) | {100 * bridge_share_rt:.1f} % "
         f"(process total {100 * rt_cpu / rt_wall:.1f} %) |",
         "",
-        f"Goal: bridge ≤ 10 % of one core at 819.2 Hz: {'met' if bridge_share_rt <= 0.10 else 'missed'}.",
+        f"Goal: bridge ≤ 10 % of one core at 819.2 Hz (--realtime): {'met' if bridge_share_rt <= 0.10 else 'missed'}.",
+        "",
+        f"--realtime timing: {timing}. Machine load average (2 cores, shared) before / after: "
+        f"{load0:.1f} / {load1:.1f}.",
     ]
     return emit(lines, args.out)
 

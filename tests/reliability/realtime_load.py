@@ -100,7 +100,8 @@ def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
     return (len(steady) - 1) / (steady[-1] - steady[0]) if len(steady) > 2 else 0.0
 
 
-def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0) -> dict:
+def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None) -> dict:
+    """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy)."""
     if case not in CASES:
         raise ValueError(f"unknown case {case!r}: expected one of {CASES}")
     receiver = server = None
@@ -115,7 +116,7 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0) 
     elif case == "autopilot-not-drained":
         receiver = OdometryReceiver()
         gcs = f"udpout:127.0.0.1:{receiver.port}"
-    config = load_config(config_copy(tmp))
+    config = load_config(config_copy(tmp, replace))
     sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False))
     if case == "autopilot-not-drained":
         sim.autopilot.pump = lambda: None         # attached by name at construction: replace the timer's target
