@@ -22,6 +22,7 @@ import numpy as np
 
 from mavnav.estimator import kalman
 from mavnav.estimator.fusion_plan import FusionPlan, make_plan
+from mavnav.estimator.lever_arm import rotated_arm
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.params import FilterParams, with_changes
 from mavnav.estimator.predict import Propagator, process_noise_diag
@@ -48,6 +49,8 @@ class EkfOptions:
     sonar_min_m: float = 0.20
     sonar_max_m: float = 7.65
     max_dt_s: float = 0.1
+    gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
+    sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
 
 
 @dataclass(frozen=True, slots=True)
@@ -182,14 +185,17 @@ class Ekf:
     def fuse_gps_position(self, pos_ned: np.ndarray, t_us: int) -> FusionStatus:
         """GPS position in local NED (m), with the gate-timeout reset described above."""
         z = np.asarray(pos_ned, dtype=float)
-        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic)
+        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic,
+                                   (self.options.gps_offset_frd_m,))
         if status.fused or status.reason != "gate":
             self._gps_rejecting_since_us = None
             return status
         if self._gps_rejecting_since_us is None:
             self._gps_rejecting_since_us = t_us
         elif (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            self._reset_position(z, self._plans["gps_pos"].R)
+            arm = self.options.gps_offset_frd_m
+            pos = z - rotated_arm(self.x[QUAT], arm)[0] if any(arm) else z   # the reference point, not the antenna
+            self._reset_position(pos, self._plans["gps_pos"].R)
             self._gps_rejecting_since_us = None
             return status._replace(fused=True, reason="reset")
         return status
@@ -204,7 +210,8 @@ class Ekf:
         z = float(range_m)
         if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, 1, "out of range")
-        return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic, (self._tilt,))
+        return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic,
+                                 (self._tilt, self.options.sonar_offset_frd_m))
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
@@ -264,7 +271,8 @@ class Ekf:
         x_new, P_new = kalman.joseph_update_scalar(x, P, sign * y, hp, s, frozen)
         return self._accept(sensor, t_us, x_new, P_new, (y,), (s,), ratio)
 
-    def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None) -> FusionStatus:
+    def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None,
+                     args: tuple = ()) -> FusionStatus:
         """Fuse a 2- or 3-vector ``z`` through a measurement-model module."""
         zs = z.tolist()
         m = len(zs)
@@ -273,13 +281,13 @@ class Ekf:
         if not math.isfinite(sum(zs)):
             return self._refuse(sensor, t_us, m, "non-finite")
         x, P = self.x, self.P
-        plan = self._plans.get(sensor) or self._new_plan(sensor, model)
+        plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
             states, sign = plan.selection
             HP, S_rows, hs = P[states], P[states, states].tolist(), x[states].tolist()   # sign: kalman.selection_of
         else:
-            H = model.jacobian(x, self.layout.size) if plan.H is None else plan.H
-            hs = (model.predict(x) if plan.H is None else np.dot(H, x)).tolist()
+            H = model.jacobian(x, self.layout.size, *args) if plan.H is None else plan.H
+            hs = (model.predict(x, *args) if plan.H is None else np.dot(H, x)).tolist()
             HP, HPH = kalman.projected_covariance(P, H)
             S_rows, sign = HPH.tolist(), 1.0
         innovation = tuple(map(operator.sub, zs, hs))

@@ -56,6 +56,8 @@ class GpsConfig:
                                 doc="fix age when its first byte arrives; the sample is stamped back by it")
     ack_timeout_s: float = setting(1.0, min=0.05, max=10.0, unit="s")
     ack_retries: int = setting(3, min=0, max=20)
+    antenna_offset_m: tuple[float, float, float] = setting((0.0, 0.0, 0.0), min=-5.0, max=5.0, unit="m",
+                                                           doc="antenna from the IMU, body FRD (lever arm)")
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,8 @@ class SonarConfig:
                                      doc="wait between range command and read; datasheet 80-100")
     min_range_m: float = setting(0.20, min=0.20, max=7.65, unit="m")
     max_range_m: float = setting(7.65, min=0.20, max=7.65, unit="m")
+    offset_m: tuple[float, float, float] = setting((0.0, 0.0, 0.0), min=-5.0, max=5.0, unit="m",
+                                                   doc="sonar from the IMU, body FRD (lever arm)")
 
 
 @dataclass(frozen=True)
