@@ -20,6 +20,7 @@ from mavnav.bridge.app import build_bridge, wmm_declination
 from mavnav.config import Config
 from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.orientation import rotate, rotation_matrix, transpose
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.logs.recorder import RAW_RANGE_ID
 from mavnav.logs.tlog import TlogWriter, read_sensors
@@ -27,23 +28,35 @@ from mavnav.logs.tlog import TlogWriter, read_sensors
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
 
 
-def imu_from_message(msg, on_adis_grid: bool) -> ImuSample:
+def imu_from_message(msg, on_adis_grid: bool, rotation: str = "NONE") -> ImuSample:
+    """A recorded HIGHRES_IMU as the sample the live run had.
+
+    ``on_adis_grid`` (our own records): snap each value back onto the ADIS16407's LSBs, in the
+    chip's axes (a record holds body-frame float32 values; ``rotation`` is the ``imu.rotation``
+    the live run turned them with), and judge saturation there again, as the driver did.
+    """
     gyro = (msg.xgyro, msg.ygyro, msg.zgyro)
     accel = (msg.xacc, msg.yacc, msg.zacc)
     mag = (msg.xmag, msg.ymag, msg.zmag)
     pressure = msg.abs_pressure * 100.0
     temperature = msg.temperature
+    saturated = False
     if on_adis_grid:
+        c_bs = None if rotation == "NONE" else rotation_matrix(rotation)
+        if c_bs is not None:
+            c_sb = transpose(c_bs)
+            gyro, accel, mag = rotate(c_sb, gyro), rotate(c_sb, accel), rotate(c_sb, mag)
         g = chip.GYRO_SCALE_RAD_S[300]
         gyro = tuple(round(v / g) * g for v in gyro)
         accel = tuple(round(v / chip.ACCEL_M_S2_PER_LSB) * chip.ACCEL_M_S2_PER_LSB for v in accel)
         mag = tuple(round(v / chip.MAG_GAUSS_PER_LSB) * chip.MAG_GAUSS_PER_LSB for v in mag)
+        saturated = chip.is_saturated(gyro, accel, 300)     # the live run coasted through these
+        if c_bs is not None:
+            gyro, accel, mag = rotate(c_bs, gyro), rotate(c_bs, accel), rotate(c_bs, mag)
         whole = int(pressure // chip.BARO_PA_PER_LSB)
         frac = round((pressure - whole * chip.BARO_PA_PER_LSB) / (chip.BARO_LOW_PA_PER_LSB / 256.0) / 256) * 256
         pressure = whole * chip.BARO_PA_PER_LSB + frac * (chip.BARO_LOW_PA_PER_LSB / 256.0)
         temperature = round((temperature - 25.0) / chip.TEMP_C_PER_LSB) * chip.TEMP_C_PER_LSB + 25.0
-    # a live run coasted through saturated samples: the flag is judged again from the readings
-    saturated = on_adis_grid and chip.is_saturated(gyro, accel, 300)
     return ImuSample(msg.time_usec, gyro, accel, mag, pressure, temperature, 5.0, saturated=saturated)
 
 
@@ -123,7 +136,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
         if sensor_component is not None and component != sensor_component:
             continue
         if kind == "HIGHRES_IMU":
-            sample = imu_from_message(msg, component == ours)
+            sample = imu_from_message(msg, component == ours, config.imu.rotation)
             clock.set_us(max(clock.now_us(), sample.t_us))
             bridge.on_imu(sample)
             result.imu += 1

@@ -1,0 +1,25 @@
+"""A record made with a rotated IMU (imu.rotation = YAW_45) replays bit-identically too: the
+replay snaps the values onto the chip's LSBs in the chip's axes, not the body's."""
+
+import pytest
+
+from mavnav.config import load_config
+from mavnav.logs.replay import replay
+from mavnav.sitl.runner import SitlOptions, SitlRun
+from tests.mavnav.bridge.harness import config_copy
+from tests.mavnav.logs.test_replay import payloads
+
+
+@pytest.mark.parametrize("rotation", ["YAW_45"])
+def test_a_rotated_record_replays_bit_identically(tmp_path, rotation):
+    config = load_config(config_copy(tmp_path, {"[imu]\n": f'[imu]\nrotation = "{rotation}"\n'}))
+    live = tmp_path / "live.tlog"
+    sim = SitlRun(config, SitlOptions("hover", 6.0, 0.0, 5, gcs="", status=False, record=str(live)))
+    try:
+        sim.run()
+    finally:
+        sim.close()
+    out = tmp_path / "replayed.tlog"
+    replay(config, live, out)
+    a, b = payloads(live, "ODOMETRY"), payloads(out, "ODOMETRY")
+    assert len(a) > 50 and a == b
