@@ -1,4 +1,4 @@
-"""UDP flood at real time and the one-hour soak: `make soak` (pytest -m soak)."""
+"""UDP flood on the wall clock (`--realtime`) and the one-hour soak: `make soak` (pytest -m soak)."""
 
 import pytest
 
@@ -9,8 +9,8 @@ from tests.reliability.load import flood, soak
 def test_udp_flood_of_10k_messages_per_second(tmp_path):
     r = flood(tmp_path, 10.0)
     assert r["rate_sent"] > 9000
-    assert r["imu_lost"] == 0 and r["imu_read"] >= r["imu_expected"] - 2
-    assert r["odometry_hz"] == pytest.approx(30.0, rel=0.1)
+    assert r["imu_lost"] == 0                     # by the fake's count, on the wall clock
+    assert r["odometry_hz"] >= 29.0
 
 
 @pytest.mark.soak

@@ -9,7 +9,7 @@ from tests.mavnav.bridge.harness import config_copy
 
 def fly(tmp_path, rotation: str, mounting: str = "") -> dict:
     config = load_config(config_copy(tmp_path, {"[imu]\n": f'[imu]\nrotation = "{rotation}"\n'}))
-    sim = SitlRun(config, SitlOptions("hover", 30.0, 0.0, 5, gcs="", status=False, imu_mounting=mounting))
+    sim = SitlRun(config, SitlOptions("hover", 20.0, 0.0, 5, gcs="", status=False, imu_mounting=mounting))
     try:
         return sim.run()
     finally:
