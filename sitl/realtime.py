@@ -20,58 +20,19 @@ from __future__ import annotations
 import threading
 from array import array
 
-from mavnav.bridge.app import build_bridge
-from mavnav.bridge.links import open_link
 from mavnav.bridge.loop import EventLoop, RealWaiter
 from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
-from mavnav.drivers.adis16407 import Adis16407
 from mavnav.drivers.clock import MonotonicClock, thread_cpu_us
-from mavnav.drivers.linux import GpioDataReady
-from mavnav.drivers.ls20031 import Ls20031
-from mavnav.drivers.mb1242 import Mb1242
-from mavnav.estimator.geodesy import GeoOrigin
-from mavnav.magnetic import EarthField
-from mavnav.sitl.autopilot import FakeAutopilot
-from mavnav.sitl.devices.gpio import FakeLineRequest
-from mavnav.sitl.devices.ls20031 import FakeSerialLink
-from mavnav.sitl.runner import MAGNETIC_EPOCH_YEAR, ErrorLog, SitlOptions, sample_errors
-from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
-from mavnav.sitl.world import GEOID_SEPARATION_M, World
+from mavnav.sitl.runner import ErrorLog, SimulatedVehicle, SitlOptions, sample_errors
 
 
-class RealtimeSitl:
+class RealtimeSitl(SimulatedVehicle):
     """The same parts as :class:`mavnav.sitl.runner.SitlRun`, on real time in two threads."""
 
     def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
-        self.config, self.options, self._out = config, options, out
-        self.clock = MonotonicClock()
-        self.trajectory = scenario(options.scenario)
-        s = config.sitl
-        self.truth_origin = GeoOrigin(s.start_lat_deg, s.start_lon_deg, s.start_alt_m + GEOID_SEPARATION_M)
-        earth = EarthField()
-        field_at = earth.at(s.start_lat_deg, s.start_lon_deg, s.start_alt_m, MAGNETIC_EPOCH_YEAR)
-        self.world = World(self.clock, self.trajectory, self.truth_origin, field_at.field_ned_gauss, options.seed,
-                           GPS_OUTAGES.get(options.scenario))
-        self.autopilot = None if options.autopilot else FakeAutopilot(self.clock, keep=options.keep_messages)
-        urls = [options.autopilot or self.autopilot.url] + ([options.gcs] if options.gcs else [])
-        self.links = [open_link(u) for u in urls]
-
-        def declination(lat, lon, alt):
-            return earth.at(lat, lon, alt, MAGNETIC_EPOCH_YEAR).declination_rad
-
-        self.bridge = build_bridge(config, self.clock, self.links, declination, options.params_file)
+        super().__init__(config, options, MonotonicClock(), data_ready=True)
         c = config
-        self.world.imu.mount(options.imu_mounting or c.imu.rotation)
-        self.world.imu.data_ready = FakeLineRequest(self.clock)
-        self.data_ready = GpioDataReady(self.world.imu.data_ready)
-        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation, self.data_ready)
-        self.imu.start()                          # a real 300 ms reset wait
-        self.gps_link = FakeSerialLink(self.world.gps)
-        self.gps = Ls20031(self.gps_link, self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,
-                           c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
-        self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
-                            c.sonar.min_range_m, c.sonar.max_range_m)
         self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
         self._imu_period_us = 1e6 / self.world.imu_model.errors.rate_hz
         self._imu_samples = self._precompute_imu(self.duration_s + 1.0)
@@ -90,10 +51,6 @@ class RealtimeSitl:
         self.latency_us = self.navigator.latency_log = array("q")   # oldest pending edge → its callback
         self.bridge_cpu_us = 0
         self.wall_us = 0
-
-    @property
-    def duration_s(self) -> float:
-        return self.options.duration_s or self.trajectory.duration_s
 
     def _precompute_imu(self, seconds: float) -> list:
         """(gyro, accel, mag, pressure) for every IMU sample of the run, computed before it.
@@ -128,15 +85,6 @@ class RealtimeSitl:
             self.world_loop.stop()
             world.join(5.0)
         return self.errors.table()
-
-    def close(self) -> None:
-        self.gps.close()
-        for link in self.links:
-            link.close()
-        if self.autopilot is not None:
-            self.autopilot.close()
-        self.data_ready.close()
-
 
 def timing_summary(sim: RealtimeSitl) -> str:
     """One line: samples lost by the fake's count, loop latency, the bridge thread's CPU share."""

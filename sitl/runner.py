@@ -25,12 +25,14 @@ from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
 from mavnav.drivers.adis16407 import Adis16407
 from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.linux import GpioDataReady
 from mavnav.drivers.ls20031 import Ls20031
 from mavnav.drivers.mb1242 import Mb1242
 from mavnav.estimator.geodesy import GeoOrigin
 from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.magnetic import EarthField
 from mavnav.sitl.autopilot import FakeAutopilot
+from mavnav.sitl.devices.gpio import FakeLineRequest
 from mavnav.sitl.devices.ls20031 import FakeSerialLink
 from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
 from mavnav.sitl.world import GEOID_SEPARATION_M, World
@@ -109,10 +111,16 @@ def sample_errors(ekf, world: World, errors: ErrorLog, truth=None) -> None:
                   [wrap_pi(float(e - t)) for e, t in zip(est, tru, strict=True)])
 
 
-class SitlRun:
-    def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
-        self.config, self.options, self._out = config, options, out
-        self.clock = SteppedClock(SIM_EPOCH_US)
+class SimulatedVehicle:
+    """What both SITL modes build: the world with its fakes, the fake autopilot, the links, the
+    bridge and the real drivers, on ``clock`` (stepped here, the wall clock in --realtime).
+
+    ``data_ready``: give the fake ADIS16407 a DIO1 line (a fake gpiod request) and the driver the
+    :class:`mavnav.drivers.linux.GpioDataReady` on it, so the loop reads on its edges.
+    """
+
+    def __init__(self, config: Config, options: SitlOptions, clock, data_ready: bool = False) -> None:
+        self.config, self.options, self.clock = config, options, clock
         self.trajectory = scenario(options.scenario)
         s = config.sitl
         self.truth_origin = GeoOrigin(s.start_lat_deg, s.start_lon_deg, s.start_alt_m + GEOID_SEPARATION_M)
@@ -132,13 +140,37 @@ class SitlRun:
         c = config
         # the simulated board is mounted as the config says, and the driver undoes it, as on a vehicle
         self.world.imu.mount(options.imu_mounting or c.imu.rotation)
-        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation)
-        self.imu.start()                         # PROD_ID, reset (the stepped clock advances 300 ms), config
+        self.data_ready = None
+        if data_ready:
+            self.world.imu.data_ready = FakeLineRequest(self.clock)
+            self.data_ready = GpioDataReady(self.world.imu.data_ready)
+        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation, self.data_ready)
+        self.imu.start()                         # PROD_ID, reset (300 ms: stepped, or slept in --realtime), config
         self.gps_link = FakeSerialLink(self.world.gps)
         self.gps = Ls20031(self.gps_link, self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,
                            c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
         self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
                             c.sonar.min_range_m, c.sonar.max_range_m)
+
+    @property
+    def duration_s(self) -> float:
+        return self.options.duration_s or self.trajectory.duration_s
+
+    def close(self) -> None:
+        self.gps.close()
+        for link in self.links:
+            link.close()
+        if self.autopilot is not None:
+            self.autopilot.close()
+        if self.data_ready is not None:
+            self.data_ready.close()
+
+
+class SitlRun(SimulatedVehicle):
+    def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
+        super().__init__(config, options, SteppedClock(SIM_EPOCH_US))
+        self._out = out
+        c = config
         self.world.restart_time()
         self.loop = EventLoop(self.clock, SteppedWaiter(self.clock, options.speedup))
         self.world.attach(self.loop)
@@ -155,10 +187,6 @@ class SitlRun:
         self.loop.every(100_000, self._sample_errors, priority=8)
         if options.status:
             self.loop.every(1_000_000, self._status, self.clock.now_us() + 1_000_000, priority=9)
-
-    @property
-    def duration_s(self) -> float:
-        return self.options.duration_s or self.trajectory.duration_s
 
     def _sample_errors(self) -> None:
         ekf = self.bridge.ekf
@@ -185,8 +213,4 @@ class SitlRun:
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
-        self.gps.close()
-        for link in self.links:
-            link.close()
-        if self.autopilot is not None:
-            self.autopilot.close()
+        super().close()

@@ -11,16 +11,21 @@ from tests.mavnav.bridge.harness import config_copy
 os.environ.setdefault("MAVLINK20", "1")
 
 
+def record_hover(config, path, seconds: float) -> None:
+    """A live SITL hover (seed 5, max speed) recorded to ``path``."""
+    sim = SitlRun(config, SitlOptions("hover", seconds, 0.0, 5, gcs="", status=False, record=str(path)))
+    try:
+        sim.run()
+    finally:
+        sim.close()
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("rec")
     config = load_config(config_copy(tmp))
     path = tmp / "live.tlog"
-    sim = SitlRun(config, SitlOptions("hover", 12.0, 0.0, 5, gcs="", status=False, record=str(path)))
-    try:
-        sim.run()
-    finally:
-        sim.close()
+    record_hover(config, path, 12.0)
     return config, path
 
 

@@ -5,20 +5,15 @@ import pytest
 
 from mavnav.config import load_config
 from mavnav.logs.replay import replay
-from mavnav.sitl.runner import SitlOptions, SitlRun
 from tests.mavnav.bridge.harness import config_copy
-from tests.mavnav.logs.test_replay import payloads
+from tests.mavnav.logs.test_replay import payloads, record_hover
 
 
 @pytest.mark.parametrize("rotation", ["YAW_45"])
 def test_a_rotated_record_replays_bit_identically(tmp_path, rotation):
     config = load_config(config_copy(tmp_path, {"[imu]\n": f'[imu]\nrotation = "{rotation}"\n'}))
     live = tmp_path / "live.tlog"
-    sim = SitlRun(config, SitlOptions("hover", 6.0, 0.0, 5, gcs="", status=False, record=str(live)))
-    try:
-        sim.run()
-    finally:
-        sim.close()
+    record_hover(config, live, 6.0)
     out = tmp_path / "replayed.tlog"
     replay(config, live, out)
     a, b = payloads(live, "ODOMETRY"), payloads(out, "ODOMETRY")
