@@ -203,7 +203,8 @@ class Ekf:
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int) -> FusionStatus:
         """GPS horizontal velocity (north, east), m/s."""
         z = np.asarray(vel_ne_m_s, dtype=float)
-        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic)
+        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic,
+                                 (self.options.gps_offset_frd_m, tuple(self._gyro)))
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""

@@ -62,7 +62,7 @@ from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.alignment import align
 from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
 from mavnav.estimator.ekf import Ekf, InitialSigmas
-from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned, ned_to_geodetic
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.quaternion import quat_to_dcm
@@ -185,6 +185,7 @@ class Pipeline:
         self._last_usable_range_us: int | None = None
         self._sonar_returned = True       # the latest usable reading came after a gap (or is the first)
         self._sonar_gated_since_us: int | None = None
+        self._start_height_from_sonar: float | None = None
         self._saturated_since_us: int | None = None     # start of the saturation episode, if in one
         self._last_saturated_us = 0
 
@@ -322,14 +323,17 @@ class Pipeline:
         recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
         height = float(np.median(recent)) if recent else 0.0
         pos = np.array([0.0, 0.0, -height])
+        origin_from_fix = False
         if self._gps:
             # the median of the fixes during alignment: one outlier must not set the origin
             window = [f for f in self._gps if f.rx_t_us >= recent_start_us] or self._gps[-1:]
             lat, lon, h = (float(np.median([getattr(f, key) for f in window]))
                            for key in ("lat_deg", "lon_deg", "height_m"))
-            if self.origin is None:
+            origin_from_fix = self.origin is None
+            if origin_from_fix:
                 self.origin = GeoOrigin(lat, lon, h - height)
             pos = geodetic_to_ned(self.origin, lat, lon, h)
+        self._start_height_from_sonar = height if height > 0 else None
         if height > 0:
             pos[2] = -height
         if self.options.declination_fn is not None:
@@ -339,6 +343,7 @@ class Pipeline:
         self.options.declination_rad = float(np.float32(self.options.declination_rad))
         has_mag = math.isfinite(float(np.sum(mag))) and np.hypot(mag[0], mag[1]) > 1e-6
         q = align(accel, mag if has_mag else None, self.options.declination_rad)
+        pos = self._reference_point(pos, q, origin_from_fix)
         p = self.ekf.params
         # static alignment: the vehicle is at rest (0.1 m/s), and the sonar, when it gave the
         # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
@@ -350,6 +355,28 @@ class Pipeline:
         self._sonar.clear()
         self._align.clear()
         self._align_ranges.clear()
+
+    def _reference_point(self, pos: np.ndarray, q: np.ndarray, derived_origin: bool) -> np.ndarray:
+        """The start position of the IMU (the filter's reference point) from where the antenna and
+        the sonar found theirs: minus the lever arms turned by the aligned attitude. An origin taken
+        from the fix moves with it horizontally (it is the ground below the vehicle, not the antenna)."""
+        gps_arm, sonar_arm = self.ekf.options.gps_offset_frd_m, self.ekf.options.sonar_offset_frd_m
+        if not any(gps_arm) and not any(sonar_arm):
+            return pos
+        c_bn = quat_to_dcm(q)
+        pos = pos.copy()
+        if any(gps_arm):
+            arm_ned = c_bn @ np.asarray(gps_arm, dtype=float)
+            if derived_origin:
+                lat, lon, _ = ned_to_geodetic(self.origin, np.array([-arm_ned[0], -arm_ned[1], 0.0]))
+                self.origin = GeoOrigin(lat, lon, self.origin.alt_m)
+            else:
+                pos[0:2] -= arm_ned[0:2]
+            if self._start_height_from_sonar is None:
+                pos[2] -= arm_ned[2]
+        if any(sonar_arm) and self._start_height_from_sonar is not None:
+            pos[2] -= (c_bn @ np.asarray(sonar_arm, dtype=float))[2]   # the sonar's height, not the IMU's
+        return pos
 
     # -- fusion in priority order ----------------------------------------------------------------
     def _fuse_pending(self, sample: ImuSample) -> None:

@@ -55,6 +55,7 @@ class SitlOptions:
     params_file: Path | None = None  # the live parameter file (mavnav sitl); None: none (tests, benchmarks)
     fake_autopilot: str = ""      # the fake's profile, ardupilot or px4 (empty: as mavlink.profile)
     imu_mounting: str = ""        # how the fake IMU is turned, if not as imu.rotation says (a mistake)
+    gps_antenna_m: tuple | None = None   # where the fake antenna is (body FRD), if not gps.antenna_offset_m
 
 
 class ErrorLog:
@@ -140,6 +141,8 @@ class SimulatedVehicle:
         c = config
         # the simulated board is mounted as the config says, and the driver undoes it, as on a vehicle
         self.world.imu.mount(options.imu_mounting or c.imu.rotation)
+        self.world.gps_antenna_frd_m = np.array(c.gps.antenna_offset_m if options.gps_antenna_m is None
+                                                else options.gps_antenna_m, dtype=float)
         self.data_ready = None
         if data_ready:
             self.world.imu.data_ready = FakeLineRequest(self.clock)

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from mavnav.estimator.geodesy import GeoOrigin, ned_to_geodetic
+from mavnav.estimator.quaternion import quat_to_dcm
 from mavnav.sitl.devices.adis16407 import FakeAdis16407
 from mavnav.sitl.devices.ls20031 import FakeLs20031, TrueFix
 from mavnav.sitl.devices.mb1242 import FakeMb1242
@@ -39,6 +40,7 @@ class World:
         self.gps = FakeLs20031(clock)
         self.sonar = FakeMb1242(clock)
         self._outage = gps_outage_s
+        self.gps_antenna_frd_m = np.zeros(3)   # where the antenna sits on the vehicle (body FRD, m)
         self.last_truth: TruthState | None = None
 
     def restart_time(self) -> None:
@@ -69,8 +71,13 @@ class World:
         self.gps.silent = out
         truth = self.truth(max(0.0, t - self.gps_model.errors.latency_s))
         err, vel_err = self.gps_model.error()
-        lat, lon, height = ned_to_geodetic(self.origin, truth.pos_ned + err)
-        vn, ve = truth.vel_ned[0] + vel_err[0], truth.vel_ned[1] + vel_err[1]
+        pos, vel = truth.pos_ned, truth.vel_ned
+        if self.gps_antenna_frd_m.any():       # a lever arm: the antenna moves with the attitude
+            c_bn = quat_to_dcm(truth.quat)
+            pos = pos + c_bn @ self.gps_antenna_frd_m
+            vel = vel + c_bn @ np.cross(truth.gyro_frd, self.gps_antenna_frd_m)
+        lat, lon, height = ned_to_geodetic(self.origin, pos + err)
+        vn, ve = vel[0] + vel_err[0], vel[1] + vel_err[1]
         self.gps.set_fix(TrueFix(lat, lon, height - GEOID_SEPARATION_M, GEOID_SEPARATION_M, math.hypot(vn, ve),
                                  math.degrees(math.atan2(ve, vn)) % 360.0, 1, 9, 0.9))
 

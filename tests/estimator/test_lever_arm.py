@@ -7,7 +7,7 @@ import pytest
 
 from mavnav.estimator.ekf import Ekf, EkfOptions
 from mavnav.estimator.lever_arm import rotated_arm
-from mavnav.estimator.measurements import gps_position, sonar_height
+from mavnav.estimator.measurements import gps_position, gps_velocity, sonar_height
 from mavnav.estimator.quaternion import quat_from_euler, quat_to_dcm
 from tests.estimator.helpers import numeric_jacobian, random_state
 
@@ -33,6 +33,10 @@ def test_model_jacobians_with_lever_arms_match_central_differences(n, tilt):
         x0[2] = -abs(x0[2]) - 1.0                                   # above the ground
         np.testing.assert_allclose(gps_position.jacobian(x0, n, ARM),
                                    numeric_jacobian(lambda x: gps_position.predict(x, ARM), x0), rtol=1e-6, atol=1e-7)
+        gyro = tuple(rng.normal(size=3))
+        np.testing.assert_allclose(gps_velocity.jacobian(x0, n, ARM, gyro),
+                                   numeric_jacobian(lambda x: gps_velocity.predict(x, ARM, gyro), x0), rtol=1e-6,
+                                   atol=1e-7)
         q = quat_from_euler(*rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3))   # the sonar looks down-ish
         x0[6:10] = q
         np.testing.assert_allclose(sonar_height.jacobian(x0, n, tilt, ARM),
@@ -54,6 +58,8 @@ def test_hand_computed_arms():
     x[6:10] = quat_from_euler(0.0, 0.0, math.pi / 2)               # facing east: forward is east
     np.testing.assert_allclose(gps_position.predict(x, (1.0, 0.0, 0.0)), [1.0, 3.0, -3.0], atol=1e-12)
     assert sonar_height.predict(x, False, (0.0, 0.0, 0.5))[0] == pytest.approx(2.5)   # sonar 0.5 m below
+    # yawing at 1 rad/s, an antenna 1 m forward moves 1 m/s to the vehicle's right: south when facing east
+    np.testing.assert_allclose(gps_velocity.predict(x, (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)), [-1.0, 0.0], atol=1e-12)
 
 
 def test_the_filter_puts_the_reference_point_not_the_antenna_at_the_gps_position():
