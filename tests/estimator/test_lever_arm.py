@@ -35,7 +35,7 @@ def test_model_jacobians_with_lever_arms_match_central_differences(n, tilt):
                                    numeric_jacobian(lambda x: gps_position.predict(x, ARM), x0), rtol=1e-6, atol=1e-7)
         gyro = tuple(rng.normal(size=3))
         np.testing.assert_allclose(gps_velocity.jacobian(x0, n, ARM, gyro),
-                                   numeric_jacobian(lambda x: gps_velocity.predict(x, ARM, gyro), x0), rtol=1e-6,
+                                   numeric_jacobian(lambda x, g=gyro: gps_velocity.predict(x, ARM, g), x0), rtol=1e-6,
                                    atol=1e-7)
         q = quat_from_euler(*rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3))   # the sonar looks down-ish
         x0[6:10] = q
