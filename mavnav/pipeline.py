@@ -79,14 +79,15 @@ STUCK_SIGMAS = 4.0
 BARO_OFFSET_MOVING_US = 2_000_000   # the baro offset learns only from a sonar whose reading moves
 STUCK_WINDOW_US = 10_000_000
 STUCK_SAME_CM = 1            # the MB1242's resolution
-# What a saturated IMU may hide, per second of saturation (a gyro clipped at 350 °/s during a
-# faster tumble, an accelerometer clipped at 18 g in a shock), and where widening stops: beyond
-# ~30° the linearised attitude update means nothing more, and 100 m/s covers any drone.
-SAT_ATT_RATE_RAD_S = 1.0
-SAT_VEL_RATE_M_S2 = 20.0
-SAT_ATT_CAP_RAD = 0.5
-SAT_VEL_CAP_M_S = 100.0
-SAT_POS_CAP_M = 1000.0
+# How uncertain a saturation episode makes the filter, per second of it, and where that stops.
+# Modest on purpose: the filter coasts through the episode, so what it may miss is the motion the
+# clipping hid; wide attitude/velocity/position variances let GPS altitude noise and mag noise
+# through during the coast, and in hover the tilt error then hides in the accelerometer bias.
+SAT_ATT_RATE_RAD_S = 0.5
+SAT_VEL_RATE_M_S2 = 2.0
+SAT_ATT_CAP_RAD = 0.1
+SAT_VEL_CAP_M_S = 10.0
+SAT_POS_CAP_M = 100.0
 # The samples between clipped ones in a shake are no better (only their peaks stayed in range):
 # the whole episode is coasted, and it ends after this long without a saturated sample.
 SAT_HOLD_US = 100_000
