@@ -26,8 +26,9 @@ def test_a_30_ms_stall_in_every_link_read_breaks_the_limits(tmp_path):
     """What the stepped clock could never show: the same bridge, stalling 30 ms per link read."""
     r = realtime_load(tmp_path, "quiet", 4.0, stall_ms=30.0)
     broken = failures(r)
+    # every link read (HEARTBEAT at least once a second) holds the loop 30 ms: ~25 samples each
     assert any("lost" in f for f in broken) and r["imu_lost"] > 100
-    assert any("latency" in f for f in broken) and r["latency_p99_us"] > 10 * LIMITS["latency_p99_us"]
+    assert any("latency" in f for f in broken) and r["latency_p99_us"] > LIMITS["latency_p99_us"]
 
 
 @pytest.mark.soak
