@@ -184,7 +184,8 @@ class Ekf:
         (:func:`mavnav.estimator.measurements.gps_position.noise_diag_from_accuracy`); default the parameters'.
         """
         z = np.asarray(pos_ned, dtype=float)
-        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic, r_diag)
+        status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic, r_diag,
+                                   (self.options.gps_offset_frd_m,))
         if status.fused or status.reason != "gate":
             self._gps_rejecting_since_us = None
             return status
@@ -205,14 +206,16 @@ class Ekf:
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int, r_diag: list[float] | None = None) -> FusionStatus:
         """GPS horizontal velocity (north, east), m/s; ``r_diag`` as for :meth:`fuse_gps_position`."""
         z = np.asarray(vel_ne_m_s, dtype=float)
-        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic, r_diag)
+        return self._fuse_vector("gps_vel", gps_velocity, z, t_us, self._frozen_kinematic, r_diag,
+                                 (self.options.gps_offset_frd_m, tuple(self._gyro)))
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
         z = float(range_m)
         if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, 1, "out of range")
-        return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic, (self._tilt,))
+        return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic,
+                                 (self._tilt, self.options.sonar_offset_frd_m))
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
@@ -279,8 +282,9 @@ class Ekf:
         return self._accept(sensor, t_us, x_new, P_new, (y,), (s,), ratio)
 
     def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None,
-                     r_diag: list[float] | None = None) -> FusionStatus:
-        """Fuse a 2- or 3-vector ``z`` through a measurement-model module (``r_diag`` overrides the plan's R)."""
+                     r_diag: list[float] | None = None, args: tuple = ()) -> FusionStatus:
+        """Fuse a 2- or 3-vector ``z`` through a measurement-model module called with extra ``args``
+        (``r_diag`` overrides the plan's R)."""
         zs = z.tolist()
         m = len(zs)
         if not self.initialized:
@@ -288,13 +292,13 @@ class Ekf:
         if not math.isfinite(sum(zs)):
             return self._refuse(sensor, t_us, m, "non-finite")
         x, P = self.x, self.P
-        plan = self._plans.get(sensor) or self._new_plan(sensor, model)
+        plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
             states, sign = plan.selection
             HP, S_rows, hs = P[states], P[states, states].tolist(), x[states].tolist()   # sign: kalman.selection_of
         else:
-            H = model.jacobian(x, self.layout.size) if plan.H is None else plan.H
-            hs = (model.predict(x) if plan.H is None else np.dot(H, x)).tolist()
+            H = model.jacobian(x, self.layout.size, *args) if plan.H is None else plan.H
+            hs = (model.predict(x, *args) if plan.H is None else np.dot(H, x)).tolist()
             HP, HPH = kalman.projected_covariance(P, H)
             S_rows, sign = HPH.tolist(), 1.0
         innovation = tuple(map(operator.sub, zs, hs))
@@ -336,6 +340,28 @@ class Ekf:
     def _diverged_in_update(self, sensor: str, t_us: int, m: int) -> FusionStatus:
         self._divergence_reset(f"{sensor} update diverged: innovation variance not positive", t_us)
         return self._refuse(sensor, t_us, m, "diverged")
+
+    def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
+        """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
+        NED velocity (m/s) and each position axis (m). Variances already larger are kept.
+
+        For an input known to be wrong by an unknown amount (a saturated IMU): the propagation
+        went on with clipped readings, so the state may be far off; wide variances let the next
+        GPS and magnetometer updates pull it back instead of being gated out. Only diagonal
+        variance is added, so P stays symmetric positive definite.
+        """
+        if not self.initialized:
+            return
+        P = self.P.copy()
+        for block, sigma in ((POS, pos_sigma_m), (VEL, vel_sigma_m_s)):
+            idx = np.arange(block.start, block.stop)
+            P[idx, idx] += np.maximum(0.0, sigma * sigma - P[idx, idx])
+        if att_sigma_rad > 0.0:
+            xi = quat_left_matrix(self.x[QUAT])[:, 1:]        # δq = ½ Ξ δθ, δθ = 2 Ξᵀ δq (unit q)
+            att_var = 4.0 * np.diagonal(xi.T @ P[QUAT, QUAT] @ xi)
+            extra = np.maximum(0.0, att_sigma_rad * att_sigma_rad - att_var)
+            P[QUAT, QUAT] += 0.25 * xi @ np.diag(extra) @ xi.T
+        self.P = P
 
     # -- integrity -----------------------------------------------------------------------------
     @staticmethod

@@ -16,6 +16,8 @@ class EkfOptions:
     sonar_min_m: float = 0.20
     sonar_max_m: float = 7.65
     max_dt_s: float = 0.1
+    gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
+    sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
 
 
 @dataclass(frozen=True, slots=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+from mavnav.drivers.orientation import ROTATION_NAMES
 from mavnav.estimator.params import FilterParams, ParamError, param_schema, sigma_from_density, with_changes
 from mavnav.paths import packaged_config_dir, state_dir
 from mavnav.settings import ConfigError, build, setting
@@ -34,6 +35,10 @@ class ImuConfig:
                                 doc="SCLK; the ADIS16407 allows 1 MHz in normal mode")
     gyro_range_dps: int = setting(300, choices=(75, 150, 300), unit="deg/s")
     sample_rate_hz: float = setting(819.2, min=1.0, max=819.2, unit="Hz")
+    rotation: str = setting("NONE", choices=ROTATION_NAMES,
+                            doc="board mounting, ArduPilot AHRS_ORIENTATION names (e.g. ROLL_180, YAW_90)")
+    data_ready_gpio: str = setting("", doc="DIO1 data-ready line as /dev/gpiochipN:LINE (extra 'gpio'); "
+                                          "empty: poll at the sample rate")
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,8 @@ class GpsConfig:
                                 doc="fix age when its first byte arrives; the sample is stamped back by it")
     ack_timeout_s: float = setting(1.0, min=0.05, max=10.0, unit="s")
     ack_retries: int = setting(3, min=0, max=20)
+    antenna_offset_m: tuple[float, float, float] = setting((0.0, 0.0, 0.0), min=-5.0, max=5.0, unit="m",
+                                                           doc="antenna from the IMU, body FRD (lever arm)")
 
 
 @dataclass(frozen=True)
@@ -63,6 +70,8 @@ class SonarConfig:
                                      doc="wait between range command and read; datasheet 80-100")
     min_range_m: float = setting(0.20, min=0.20, max=7.65, unit="m")
     max_range_m: float = setting(7.65, min=0.20, max=7.65, unit="m")
+    offset_m: tuple[float, float, float] = setting((0.0, 0.0, 0.0), min=-5.0, max=5.0, unit="m",
+                                                   doc="sonar from the IMU, body FRD (lever arm)")
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,14 @@ Policy (the thesis's, extended for model ``bias``):
   DISTANCE_SENSOR and excluded until the reading moves. The barometer is the witness because
   the estimate itself is held by the stuck sonar while it is fused; for the same reason neither
   the baro offset nor the gate-timeout reset trusts a reading that has stopped moving.
+- IMU saturation (a sample with an axis at full scale: the true value is unknown, larger): the
+  filter coasts through the episode, holding attitude and velocity (a clipped reading is wrong by
+  an unknown amount; a shake beyond the range averages out, its clipped readings do not; the
+  episode lasts until ``SAT_HOLD_US`` without a saturated sample), and is made at least as
+  uncertain as the episode could have made it — attitude σ growing at ``SAT_ATT_RATE_RAD_S`` and
+  velocity σ at ``SAT_VEL_RATE_M_S2`` per second of it (position σ as its integral), up to caps —
+  so that the GPS and magnetometer updates after it pull the state back within seconds instead
+  of being refused by the gate while the estimate diverges.
 - GPS latency: with ``gps_delay_compensation`` (model ``bias``) each fix is fused against the
   filter's state at its valid time (mavnav/state_history.py); otherwise it is fused as it arrives
   (the thesis's choice). The history restarts whenever the filter resets. A sonar reading
@@ -57,12 +65,15 @@ import numpy as np
 
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.alignment import align
+from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
 from mavnav.estimator.ekf import Ekf, InitialSigmas
-from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned, ned_to_geodetic
 from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
 from mavnav.estimator.measurements import gps_position, gps_velocity, mag_yaw
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
+from mavnav.estimator.quaternion import quat_to_dcm
+from mavnav.estimator.state import ACCEL_BIAS, GYRO_BIAS, QUAT
 from mavnav.estimator.status import FusionStatus
 from mavnav.state_history import StateHistory
 
@@ -76,6 +87,18 @@ STUCK_SIGMAS = 4.0
 BARO_OFFSET_MOVING_US = 2_000_000   # the baro offset learns only from a sonar whose reading moves
 STUCK_WINDOW_US = 10_000_000
 STUCK_SAME_CM = 1            # the MB1242's resolution
+# How uncertain a saturation episode makes the filter, per second of it, and where that stops.
+# Modest on purpose: the filter coasts through the episode, so what it may miss is the motion the
+# clipping hid; wide attitude/velocity/position variances let GPS altitude noise and mag noise
+# through during the coast, and in hover the tilt error then hides in the accelerometer bias.
+SAT_ATT_RATE_RAD_S = 0.5
+SAT_VEL_RATE_M_S2 = 2.0
+SAT_ATT_CAP_RAD = 0.1
+SAT_VEL_CAP_M_S = 10.0
+SAT_POS_CAP_M = 100.0
+# The samples between clipped ones in a shake are no better (only their peaks stayed in range):
+# the whole episode is coasted, and it ends after this long without a saturated sample.
+SAT_HOLD_US = 100_000
 
 
 @dataclass
@@ -107,6 +130,7 @@ class PipelineStats:
     sonar_spikes: int = 0
     sonar_stuck: int = 0
     sonar_resets: int = 0
+    imu_saturated: int = 0
     statuses: dict = field(default_factory=dict)   # sensor → last FusionStatus
     warnings: list = field(default_factory=list)   # once each, e.g. the IMU too slow for the motion
 
@@ -174,6 +198,9 @@ class Pipeline:
         self._sonar_gated_since_us: int | None = None
         self._mag_ref: tuple[float, float] | None = None
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
+        self._start_height_from_sonar: float | None = None
+        self._saturated_since_us: int | None = None     # start of the saturation episode, if in one
+        self._last_saturated_us = 0
 
     @property
     def initialized(self) -> bool:
@@ -247,10 +274,18 @@ class Pipeline:
             # nominal period rather than a negative or tiny one, and count it
             self.stats.timing_anomalies += 1
             dt = period
+        if sample.saturated:
+            self._last_saturated_us = sample.t_us
+            if self._saturated_since_us is None:
+                self._saturated_since_us = sample.t_us
+        elif self._saturated_since_us is not None and sample.t_us - self._last_saturated_us > SAT_HOLD_US:
+            self._saturated_since_us = None
+        coasting = self._saturated_since_us is not None
+        gyro, accel = self._coast_inputs() if coasting else (sample.gyro_rad_s, sample.accel_m_s2)
         if self._frontend is None:           # model thesis: one predict per sample, as the thesis wrote it
-            ok = self.ekf.predict(sample.gyro_rad_s, sample.accel_m_s2, dt, sample.t_us).ok
+            ok = self.ekf.predict(gyro, accel, dt, sample.t_us).ok
         else:                                # model bias: delta angle/velocity at the filter rate
-            d = self._frontend.add(sample.t_us, sample.gyro_rad_s, sample.accel_m_s2, dt)
+            d = self._frontend.add(sample.t_us, gyro, accel, dt)
             if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
                 self.stats.warnings.append(self._frontend.warning)
                 self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
@@ -260,6 +295,8 @@ class Pipeline:
                                   d.extra_accel_var).ok
         if not ok:
             self.stats.predict_rejected += 1
+        if coasting:
+            self._widen_for_saturation(sample.t_us, dt)
         if not self.options.gps_delay_compensation:
             self._fuse_pending(sample)
             return
@@ -273,6 +310,20 @@ class Pipeline:
         self._fuse_pending(sample)
         if ekf.x is not x_predicted:                  # something was fused (every update makes a new x)
             self._history.after_fusion(predicted, ekf.x[0:6].tolist())
+
+    def _coast_inputs(self) -> tuple[list[float], list[float]]:
+        """The IMU reading of a vehicle holding its attitude and velocity, as the filter sees it
+        (its biases included): what a clipped sample is replaced by."""
+        ekf = self.ekf
+        gyro_bias, accel_bias = (ekf.x[GYRO_BIAS], ekf.x[ACCEL_BIAS]) if ekf.layout.has_bias else ((0.0,) * 3,) * 2
+        f_body = quat_to_dcm(ekf.x[QUAT]).T @ np.array([0.0, 0.0, -STANDARD_GRAVITY_M_S2])
+        return [float(b) for b in gyro_bias], [float(f + b) for f, b in zip(f_body, accel_bias, strict=True)]
+
+    def _widen_for_saturation(self, t_us: int, dt_s: float) -> None:
+        self.stats.imu_saturated += 1
+        tau = (t_us - self._saturated_since_us) / 1e6 + dt_s
+        self.ekf.widen(min(SAT_ATT_CAP_RAD, SAT_ATT_RATE_RAD_S * tau), min(SAT_VEL_CAP_M_S, SAT_VEL_RATE_M_S2 * tau),
+                       min(SAT_POS_CAP_M, 0.5 * SAT_VEL_RATE_M_S2 * tau * tau))
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
@@ -298,14 +349,17 @@ class Pipeline:
         recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
         height = float(np.median(recent)) if recent else 0.0
         pos = np.array([0.0, 0.0, -height])
+        origin_from_fix = False
         if self._gps:
             # the median of the fixes during alignment: one outlier must not set the origin
             window = [f for f in self._gps if f.rx_t_us >= recent_start_us] or self._gps[-1:]
             lat, lon, h = (float(np.median([getattr(f, key) for f in window]))
                            for key in ("lat_deg", "lon_deg", "height_m"))
-            if self.origin is None:
+            origin_from_fix = self.origin is None
+            if origin_from_fix:
                 self.origin = GeoOrigin(lat, lon, h - height)
             pos = geodetic_to_ned(self.origin, lat, lon, h)
+        self._start_height_from_sonar = height if height > 0 else None
         if height > 0:
             pos[2] = -height
         if self.options.declination_fn is not None:
@@ -317,6 +371,7 @@ class Pipeline:
         q = align(accel, mag if has_mag else None, self.options.declination_rad)
         # the undisturbed field: its magnitude and dip at alignment (motors idle or off)
         self._mag_ref = mag_yaw.field_magnitude_and_inclination(mag, q) if has_mag else None
+        pos = self._reference_point(pos, q, origin_from_fix)
         p = self.ekf.params
         # static alignment: the vehicle is at rest (0.1 m/s), and the sonar, when it gave the
         # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
@@ -335,6 +390,28 @@ class Pipeline:
         self._sonar.clear()
         self._align.clear()
         self._align_ranges.clear()
+
+    def _reference_point(self, pos: np.ndarray, q: np.ndarray, derived_origin: bool) -> np.ndarray:
+        """The start position of the IMU (the filter's reference point) from where the antenna and
+        the sonar found theirs: minus the lever arms turned by the aligned attitude. An origin taken
+        from the fix moves with it horizontally (it is the ground below the vehicle, not the antenna)."""
+        gps_arm, sonar_arm = self.ekf.options.gps_offset_frd_m, self.ekf.options.sonar_offset_frd_m
+        if not any(gps_arm) and not any(sonar_arm):
+            return pos
+        c_bn = quat_to_dcm(q)
+        pos = pos.copy()
+        if any(gps_arm):
+            arm_ned = c_bn @ np.asarray(gps_arm, dtype=float)
+            if derived_origin:
+                lat, lon, _ = ned_to_geodetic(self.origin, np.array([-arm_ned[0], -arm_ned[1], 0.0]))
+                self.origin = GeoOrigin(lat, lon, self.origin.alt_m)
+            else:
+                pos[0:2] -= arm_ned[0:2]
+            if self._start_height_from_sonar is None:
+                pos[2] -= arm_ned[2]
+        if any(sonar_arm) and self._start_height_from_sonar is not None:
+            pos[2] -= (c_bn @ np.asarray(sonar_arm, dtype=float))[2]   # the sonar's height, not the IMU's
+        return pos
 
     # -- fusion in priority order ----------------------------------------------------------------
     def _fuse_pending(self, sample: ImuSample) -> None:

@@ -1,8 +1,9 @@
 """Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
 
-The IMU timer paces everything: each IMU period it reads the IMU and feeds the estimator; every
-``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one PARAM_VALUE of a
-list download) and polls the GPS and the sonar (the GPS port is reopened
+The IMU paces everything: each sample — on its DIO1 data-ready edge when ``imu.data_ready_gpio``
+is configured, else on a timer at the sample rate (polling) — it reads the IMU and feeds the
+estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one
+PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
 watched (TCP, whose socket changes on reconnect, is polled every 5 ms), plus an optional status
@@ -21,6 +22,7 @@ from mavnav.bridge.loop import EventLoop
 
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000
+DATA_READY_TIMEOUT_US = 10_000   # no edge for this long: poll the IMU (a broken line must not stop the filter)
 
 
 class Navigator:
@@ -31,7 +33,16 @@ class Navigator:
         self.imu, self.gps, self.sonar = imu, gps, sonar
         self._out = out
         t0 = loop.clock.now_us() if start_us is None else start_us
-        loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
+        self.data_ready = getattr(imu, "data_ready", None)
+        self.data_ready_timeouts = 0
+        self.max_loop_latency_us = 0
+        self.latency_log = None            # an array('q') to keep every edge's loop latency (benchmarks)
+        self._last_edge_us = t0
+        if self.data_ready is not None:
+            loop.watch(self.data_ready, self.on_data_ready)     # each sample read when the chip says so
+            loop.every(DATA_READY_TIMEOUT_US, self._data_ready_watchdog, t0 + DATA_READY_TIMEOUT_US, priority=2)
+        else:
+            loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
         self._tick_every = max(1, round(imu_rate_hz / status_rate_hz))
         self._bus_faults = 0
         self._count = 0
@@ -46,6 +57,22 @@ class Navigator:
         if status_every_s > 0:
             loop.every(status_every_s * 1e6, self.print_status, t0 + round(status_every_s * 1e6), priority=7)
         self._last_counts = (0, 0, 0, t0)
+
+    def on_data_ready(self) -> None:
+        """DIO1 rose: one sample is ready (several edges at once: the loop was late; read the newest)."""
+        self.data_ready.drain()
+        now = self._last_edge_us = self.loop.clock.now_us()
+        # how late the loop answered the chip: from the oldest pending edge's kernel stamp
+        latency = now - getattr(self.data_ready, "first_edge_us", now)
+        self.max_loop_latency_us = max(self.max_loop_latency_us, latency)
+        if self.latency_log is not None:
+            self.latency_log.append(latency)
+        self.on_imu_tick()
+
+    def _data_ready_watchdog(self) -> None:
+        if self.loop.clock.now_us() - self._last_edge_us >= DATA_READY_TIMEOUT_US:
+            self.data_ready_timeouts += 1
+            self.on_imu_tick()                  # the polling fallback, at 100 Hz, until edges return
 
     def on_imu_tick(self) -> None:
         self.read_imu()

@@ -8,16 +8,21 @@ an odd or unknown address, or a write to a read-only register raises BusProtocol
 
 The caller (SITL, tests) supplies the physical values with :meth:`latch`, once per internal
 sample; the encoder mirrors the driver's decoder (same register map, quantised to the LSB and
-saturated at full scale).
+saturated at full scale). The physics arrive in the vehicle's body axes; ``mounting`` (an ArduPilot
+rotation name) says how the chip is turned on the vehicle, so the registers hold the readings in
+the chip's own axes, as a rotated board would. Gyro and accelerometer clip at the measurement
+range (±350 °/s at the 300 °/s setting, ±18 g), as the sensing elements do, before quantisation.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.buses import BusProtocolError
 from mavnav.drivers.clock import Clock
+from mavnav.drivers.orientation import rotate, rotation_matrix, transpose
 
 WRITABLE = {chip.MSC_CTRL, chip.MSC_CTRL + 1, chip.SMPL_PRD, chip.SMPL_PRD + 1, chip.SENS_AVG,
             chip.SENS_AVG + 1, chip.GLOB_CMD, chip.GLOB_CMD + 1}
@@ -27,8 +32,10 @@ START_UP_US = 210_000
 class FakeAdis16407:
     """The chip behind its SPI bus. Set ``mode`` / ``max_speed_hz`` as the opener would."""
 
-    def __init__(self, clock: Clock, mode: int = 3, max_speed_hz: int = 1_000_000, powered_at_us: int | None = None):
+    def __init__(self, clock: Clock, mode: int = 3, max_speed_hz: int = 1_000_000, powered_at_us: int | None = None,
+                 mounting: str = "NONE"):
         self._clock = clock
+        self.mount(mounting)
         self.mode = mode
         self.max_speed_hz = max_speed_hz
         self.disconnected = False        # MISO floating high: every frame reads 0xFFFF
@@ -38,6 +45,11 @@ class FakeAdis16407:
         self._regs: dict[int, int] = {}
         self._power_on_defaults()
         self.alarm_bits = 0              # DIAG_STAT bits to report (EA set while nonzero)
+        self.data_ready = None           # a FakeLineRequest on DIO1 (sitl/devices/gpio.py), raised per sample
+        self.latched = 0
+        self.last_latch_us = 0
+        self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
+        self.bunched = 0                 # overwritten unread less than half a period after they were latched
         self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
         self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
 
@@ -45,6 +57,11 @@ class FakeAdis16407:
         outputs = {r.address: 0 for r in chip.output_registers(300)}
         self._regs = {**outputs, chip.FLASH_CNT: 0x0010, chip.PROD_ID: chip.PRODUCT_ID, chip.SMPL_PRD: 0x0001,
                       chip.SENS_AVG: 0x0402, chip.MSC_CTRL: 0x0006, chip.DIAG_STAT: 0, chip.GLOB_CMD: 0}
+
+    def mount(self, rotation: str) -> None:
+        """Turn the chip on the vehicle (an ArduPilot rotation name: the driver's ``rotation`` undoes it)."""
+        self.mounting = rotation
+        self._c_sb = None if rotation == "NONE" else transpose(rotation_matrix(rotation))
 
     @property
     def gyro_range_dps(self) -> int:
@@ -114,18 +131,53 @@ class FakeAdis16407:
               supply_v: float = 5.0) -> None:
         """Latch one internal sample into the output registers and set ND on each."""
         regs = self._regs_by_range[self.gyro_range_dps]
-        values = [*gyro_rad_s, *accel_m_s2, *mag_gauss]
+        self.latched += 1
+        now = self._clock.now_us()
+        if self._regs[chip.XGYRO_OUT] & chip.ND_BIT:
+            # overwritten unread: lost by the reader if it had half a period to read it; a latch
+            # that came early (a late simulator catching up) is the simulator's fault, counted apart
+            if now - self.last_latch_us >= 0.5 * self.sample_period_us:
+                self.unread += 1
+            else:
+                self.bunched += 1
+        self.last_latch_us = now
+        if self._c_sb is not None:
+            gyro_rad_s, accel_m_s2, mag_gauss = (rotate(self._c_sb, tuple(v)) for v in (gyro_rad_s, accel_m_s2,
+                                                                                         mag_gauss))
+        g_max, a_max = chip.GYRO_FULL_SCALE_RAD_S[self.gyro_range_dps], chip.ACCEL_FULL_SCALE_M_S2
+        values = (*(clip(v, g_max) for v in gyro_rad_s), *(clip(v, a_max) for v in accel_m_s2), *mag_gauss,
+                  temperature_c, supply_v)
         pressure_lsb = max(0.0, pressure_pa) / chip.BARO_PA_PER_LSB
         baro_hi = min(int(pressure_lsb), 0xFFFF)
         baro_lo = min(int(round((pressure_lsb - baro_hi) * 256)), 255) << 8
-        for reg, value in zip(regs[:9], values, strict=True):
-            self._regs[reg.address] = encode(reg, value) | chip.ND_BIT
-        self._regs[chip.BARO_OUT] = baro_hi
-        self._regs[chip.BARO_OUTL] = baro_lo
-        self._regs[chip.TEMP_OUT] = encode(regs[11], temperature_c) | chip.ND_BIT
-        self._regs[chip.SUPPLY_OUT] = encode(regs[12], supply_v) | chip.ND_BIT
+        out = self._regs
+        for (address, lo, hi, scale, offset, mask), value in zip(_encode_table(regs), values, strict=True):
+            raw = (value - offset) / scale
+            # :func:`encode`, inlined (819.2 times a second in --realtime); tests hold the two equal
+            out[address] = (0 if raw != raw else max(lo, min(hi, round(raw)))) & mask | chip.ND_BIT
+        out[chip.BARO_OUT] = baro_hi
+        out[chip.BARO_OUTL] = baro_lo
         if self.alarm_bits:
             self._regs[chip.DIAG_STAT] |= self.alarm_bits
+        msc = self._regs[chip.MSC_CTRL]
+        if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:   # enabled, high, DIO1
+            self.data_ready.rising_edge()
+
+
+@functools.lru_cache(maxsize=4)
+def _encode_table(regs: tuple[chip.Register, ...]) -> tuple[tuple[int, int, int, float, float, int], ...]:
+    """(address, lowest raw, highest raw, scale, offset, mask) of the flagged output registers, in
+    :meth:`FakeAdis16407.latch`'s value order: 9 inertial/magnetic, temperature, supply."""
+    table = []
+    for reg in (*regs[:9], regs[11], regs[12]):
+        lo, hi = (-(1 << (reg.bits - 1)), (1 << (reg.bits - 1)) - 1) if reg.signed else (0, (1 << reg.bits) - 1)
+        table.append((reg.address, lo, hi, reg.scale, reg.offset, (1 << reg.bits) - 1))
+    return tuple(table)
+
+
+def clip(value: float, limit: float) -> float:
+    """A sensing element's output limited to ±``limit`` (NaN passes: :func:`encode` decides)."""
+    return value if math.isnan(value) else min(limit, max(-limit, value))
 
 
 def encode(reg: chip.Register, value: float) -> int:
