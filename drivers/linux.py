@@ -9,6 +9,8 @@ from __future__ import annotations
 import errno
 import os
 
+from mavnav.drivers.queued_port import QueuedPort
+
 DEFAULT_STALL_US = 10     # ADIS16407 tSTALL ≥ 9 µs between frames in normal mode
 
 
@@ -99,11 +101,14 @@ class LinuxI2c:
 
 
 def open_serial(path: str, baud: int):
-    """A pyserial port in non-blocking mode (timeout 0), 8N1, no flow control."""
+    """A pyserial port in non-blocking mode (timeout 0), 8N1, no flow control.
+
+    Writes go through :class:`mavnav.drivers.queued_port.QueuedPort` (never wait: queued up to a
+    bound, then dropped and counted); pyserial's write_timeout would stall the event loop."""
     import serial
 
     try:
-        return serial.Serial(path, baud, timeout=0, write_timeout=0.5)
+        return QueuedPort(serial.Serial(path, baud, timeout=0, write_timeout=0))
     except serial.SerialException as exc:
         inner = exc.args[0] if exc.args and isinstance(exc.args[0], int) else exc.errno
         if inner is None and "No such file" in str(exc):

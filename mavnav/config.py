@@ -106,6 +106,14 @@ class MavlinkConfig:
                                                   "($MAVNAV_STATE_DIR, systemd StateDirectory, $XDG_STATE_HOME/mavnav)")
     signing_key_file: str = setting("", doc="32-byte key or passphrase file (mode 0600); empty: no signing")
     signing_allow_radio: bool = setting(True, doc="with signing: still accept unsigned HEARTBEAT/RADIO_STATUS")
+    signing_timestamp_file: str = setting("signing-timestamp", doc="our signing timestamp, kept 1 min ahead; "
+                                                                   "relative: in the state folder")
+    autopilot_sign: str = setting("off", choices=("required", "accept", "off"),
+                                  doc="signing on the autopilot link (with a key): off keeps PX4 timesync working")
+    gcs_sign: str = setting("required", choices=("required", "accept", "off"),
+                            doc="signing on the GCS link (with a key): required refuses unsigned frames")
+    accept_mavlink1: bool = setting(False, doc="accept MAVLink 1 frames (never on a link that requires signing)")
+    udp_max_peers: int = setting(4, min=1, max=64, doc="udpin: at most this many verified peers get replies")
     status_rate_hz: float = setting(10.0, min=1.0, max=100.0, unit="Hz", doc="health/heartbeat timer rate")
 
 

@@ -14,13 +14,14 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge import messages
 from mavnav.bridge.bridge import Bridge, BridgeOptions
-from mavnav.bridge.codec import Codec, load_signing_key
+from mavnav.bridge.codec import Codec, LinkPolicy, Signer, load_signing_key
 from mavnav.bridge.param_store import load_values, save_values
 from mavnav.config import Config, load_preset, preset_path, resolve_path
 from mavnav.drivers.clock import Clock, wall_time_us
 from mavnav.estimator.ekf import Ekf, EkfOptions
 from mavnav.estimator.geodesy import GeoOrigin
 from mavnav.estimator.params import ParamError
+from mavnav.paths import state_dir
 from mavnav.pipeline import Pipeline, PipelineOptions
 from mavnav.settings import ConfigError
 
@@ -55,12 +56,24 @@ def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
                                          gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms)))
 
 
-def build_codec(config: Config) -> Codec:
+def build_codec(config: Config, persist: bool = True) -> Codec:
+    """The codec with the signing key, timestamp state and per-link policies of ``config``.
+
+    ``persist=False`` (offline tools) keeps the signing timestamp in memory; otherwise it is
+    ``mavlink.signing_timestamp_file`` in the state folder."""
     m = config.mavlink
-    key = load_signing_key(resolve_path(config, m.signing_key_file)) if m.signing_key_file else None
+    signer = None
+    if m.signing_key_file:
+        key = load_signing_key(resolve_path(config, m.signing_key_file))
+        state = Path(m.signing_timestamp_file) if persist else None
+        if state is not None and not state.is_absolute():
+            state = state_dir() / state
+        signer = Signer(key, wall_time_us, state)
     allow = frozenset({mavlink2.MAVLINK_MSG_ID_HEARTBEAT, mavlink2.MAVLINK_MSG_ID_RADIO_STATUS}
                       if m.signing_allow_radio else ())
-    return Codec(m.system_id, m.component_id, key, wall_time_us() if key else 0, allow)
+    return Codec(m.system_id, m.component_id, signer, allow,
+                 LinkPolicy(m.autopilot_sign, m.accept_mavlink1, m.udp_max_peers),
+                 LinkPolicy(m.gcs_sign, m.accept_mavlink1, m.udp_max_peers))
 
 
 def bridge_options(config: Config) -> BridgeOptions:
@@ -86,7 +99,8 @@ def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None,
     if params_file is not None and persist:
         def save(values: dict[str, float]) -> None:
             save_values(params_file, overrides(values, base))
-    bridge = Bridge(pipeline, build_codec(config), clock, bridge_options(config), links, persist=save)
+    codec = build_codec(config, persist and params_file is not None)    # live bridges keep signing state
+    bridge = Bridge(pipeline, codec, clock, bridge_options(config), links, persist=save)
     base = bridge.params.values()
     if params_file is not None:
         apply_params_file(bridge, params_file)

@@ -91,6 +91,7 @@ class Bridge:
         self.clock = clock
         self.options = options
         self.links = list(links)
+        codec.attach(self.links)       # signing policy, link ids, udpin peer validation
         self.stats = BridgeStats()
         self.texts = StatusTexts()
         self.health = Health(self.notify)
@@ -275,7 +276,7 @@ class Bridge:
             if self.options.forward and route.forward_to:
                 raw = bytes(msg.get_msgbuf())
                 for other in route.forward_to:
-                    other.write(raw, now)
+                    other.write(self.codec.for_link(other.name, raw), now)
                 self.stats.forwarded += len(route.forward_to)
             if route.local:
                 self._safely("autopilot", self.autopilot.on_message, msg, now)
@@ -360,7 +361,7 @@ class Bridge:
         data = self.codec.encode(msg)
         now = self.clock.now_us()
         for link in self.links if links is None else links:
-            link.write(data, now)
+            link.write(self.codec.for_link(link.name, data), now)
         kind = msg.get_type()
         self.stats.sent[kind] = self.stats.sent.get(kind, 0) + 1
         for sink in self.sinks:

@@ -1,97 +1,260 @@
-"""The codec: pymavlink's generated MAVLink 2 common-dialect class, never MAVLink 1.
+"""The codec: MAVLink 2 frames in and out, with the link's signing policy applied by us.
 
-The dialect module is imported directly (not through ``mavutil``), so environment variables
-cannot switch the dialect or protocol version. One encoder carries our system/component ids
-and the outgoing sequence; each link gets its own parser (partial frames are per link).
+pymavlink's generated common-dialect class is imported directly (not through ``mavutil``), so
+environment variables cannot switch the dialect or protocol version. It encodes our messages
+(one sequence for all links) and decodes payloads; framing and the policy checks are ours,
+because its parser lets a frame with an unknown message id skip both the CRC and the signature
+check, and records a signature's timestamp before checking it (see :mod:`mavnav.bridge.signing`).
 
-Signing (MAVLink 2, ``setup_signing`` semantics): with a key, outgoing frames are signed and
-incoming ones must carry a valid signature; unsigned or badly signed frames are refused, except
-the message ids in ``allow_unsigned`` (e.g. HEARTBEAT and RADIO_STATUS from a radio). The key file
-holds 32 raw bytes, or a passphrase whose SHA-256 is the key (MAVProxy's ``signing setup``).
+Per link (``mavlink.autopilot_sign`` / ``mavlink.gcs_sign``, the first link being the
+autopilot's):
+
+- ``required``: we sign what we send; a frame must carry a signature that verifies, except the
+  message ids in ``allow_unsigned`` (HEARTBEAT and RADIO_STATUS from a SiK radio). A frame whose
+  message id the dialect does not know passes only with a valid signature.
+- ``accept``: we sign; a signed frame must verify, unsigned frames pass.
+- ``off``: nothing is signed or checked (e.g. a PX4 autopilot link, whose TIMESYNC would
+  otherwise never converge).
+
+MAVLink 1 frames are refused unless ``accept_mavlink1`` (never on a ``required`` link). A refused
+frame comes back as a ``BAD_DATA`` message with the reason; the parser then resynchronises one
+byte on, so a forged length byte cannot hide the frames behind it.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-import stat
-from pathlib import Path
+from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-SIGNING_EPOCH_US = 1_420_070_400_000_000   # 2015-01-01 00:00:00 UTC, the signing timestamp's origin
+from mavnav.bridge.signing import (  # noqa: F401  (re-exported: the key-file API lived here)
+    SIGNATURE_BYTES,
+    Signer,
+    SigningError,
+    load_signing_key,
+    write_signing_key,
+)
+
+V2_MAGIC, V1_MAGIC = 0xFD, 0xFE
+V2_HEADER, V1_HEADER = 10, 6
+SIGNED_FLAG = 0x01
+POLICIES = ("required", "accept", "off")
+SIGNATURE_REASONS = ("unsigned", "bad signature", "replayed or old timestamp", "new stream more than 1 min behind")
 
 
-class SigningError(ValueError):
-    """A signing key file that must not be used; the message says why."""
+@dataclass(frozen=True)
+class LinkPolicy:
+    sign: str = "off"
+    accept_mavlink1: bool = False
+    max_peers: int = 4
+
+    def __post_init__(self) -> None:
+        if self.sign not in POLICIES:
+            raise ValueError(f"sign = {self.sign!r}: expected one of {', '.join(POLICIES)}")
 
 
-def load_signing_key(path: str | Path) -> bytes:
-    """Read a key file: refused if others can read it (it authorises PARAM_SET in flight)."""
-    path = Path(path)
-    try:
-        mode = path.stat().st_mode
-    except FileNotFoundError:
-        raise SigningError(f"{path}: signing key file not found") from None
-    if mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise SigningError(f"{path}: signing key is readable by others (mode {stat.S_IMODE(mode):04o}); "
-                           f"run chmod 600 {path}")
-    data = path.read_bytes()
-    if len(data) == 32:
-        return data
-    text = data.strip()
-    if not text:
-        raise SigningError(f"{path}: empty signing key file")
-    return hashlib.sha256(text).digest()
+@dataclass
+class CodecStats:
+    refused: dict[str, int] = field(default_factory=dict)   # reason → count (a fixed set of reasons)
+
+    def count(self, reason: str) -> None:
+        self.refused[reason] = self.refused.get(reason, 0) + 1
 
 
-def write_signing_key(path: str | Path, passphrase: str) -> bytes:
-    """Create a key file with mode 0600 from a passphrase (for set-up and tests)."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(passphrase + "\n")
-    return hashlib.sha256(passphrase.encode()).digest()
+def _msg_id(frame: bytes) -> int:
+    return frame[7] | frame[8] << 8 | frame[9] << 16
+
+
+def _frame_end(buf: bytearray, i: int) -> int | None:
+    """End index of the frame starting at ``buf[i]`` (a magic byte), None if not all here yet."""
+    v2 = buf[i] == V2_MAGIC
+    header = V2_HEADER if v2 else V1_HEADER
+    if len(buf) - i < header:
+        return None
+    end = i + header + buf[i + 1] + 2 + (SIGNATURE_BYTES if v2 and buf[i + 2] & SIGNED_FLAG else 0)
+    return end if end <= len(buf) else None
+
+
+def _with_header(msg, frame: bytes):
+    """pymavlink leaves an unknown message's header empty; routing needs its source ids."""
+    if isinstance(msg, mavlink2.MAVLink_unknown) and frame[0] == V2_MAGIC:
+        msg._header = mavlink2.MAVLink_header(_msg_id(frame), frame[2], frame[3], frame[1], frame[4],
+                                              frame[5], frame[6])
+    return msg
+
+
+class LinkDecoder:
+    """Frames, checks and decodes the bytes of one link (partial frames are per link)."""
+
+    def __init__(self, policy: LinkPolicy, signer: Signer | None, allow_unsigned: frozenset[int],
+                 stats: CodecStats) -> None:
+        self.policy = policy if signer is not None else LinkPolicy("off", policy.accept_mavlink1, policy.max_peers)
+        self._signer = signer
+        self._allow_unsigned = allow_unsigned
+        self._stats = stats
+        self._mav = mavlink2.MAVLink(None)
+        self._buf = bytearray()
+
+    def _check(self, frame: bytes, commit: bool):
+        """``(message, "")`` for an accepted frame, ``(None, reason)`` for a refused one."""
+        sign = self.policy.sign
+        verified = False
+        if frame[0] == V1_MAGIC:
+            if not self.policy.accept_mavlink1 or sign == "required":
+                return None, "MAVLink 1"
+        else:
+            if frame[2] & ~SIGNED_FLAG:
+                return None, "unknown incompat flags"
+            if frame[2] & SIGNED_FLAG and sign != "off":
+                reason = self._signer.check(frame, frame[5], frame[6], commit=False)
+                if reason:
+                    return None, reason
+                verified = True
+            elif sign == "required" and _msg_id(frame) not in self._allow_unsigned:
+                return None, "unsigned"
+        try:
+            msg = self._mav.decode(bytearray(frame))
+        except mavlink2.MAVError:
+            return None, "bad frame (CRC or length)"
+        if isinstance(msg, mavlink2.MAVLink_unknown) and sign == "required" and not verified:
+            return None, "unsigned"
+        if verified and commit:
+            self._signer.check(frame, frame[5], frame[6], commit=True)
+            msg._signed, msg._link_id = True, frame[-SIGNATURE_BYTES]
+        return _with_header(msg, frame), ""
+
+    def _valid_frame_after(self, buf: bytearray, i: int) -> bool:
+        """Is there a complete frame that passes every check after the incomplete one at ``i``?
+        Then ``i`` was junk (its length byte made it swallow what follows); else we wait."""
+        for k in range(i + 1, len(buf)):
+            if buf[k] in (V2_MAGIC, V1_MAGIC):
+                end = _frame_end(buf, k)
+                if end is not None and self._check(bytes(buf[k:end]), commit=False)[0] is not None:
+                    return True
+        return False
+
+    def _frames(self, buf: bytearray, commit: bool):
+        """Yield ``(frame bytes, message or None, reason)``; leave an incomplete frame in ``buf``."""
+        i = 0
+        while i < len(buf):
+            start = i
+            while i < len(buf) and buf[i] not in (V2_MAGIC, V1_MAGIC):
+                i += 1
+            if i > start:
+                yield bytes(buf[start:i]), None, "junk"
+            if i >= len(buf):
+                break
+            end = _frame_end(buf, i)
+            if end is None:
+                if self._valid_frame_after(buf, i):
+                    yield bytes(buf[i:i + 1]), None, "cut frame"
+                    i += 1              # a bogus length byte: do not wait for it, take the good frame
+                    continue
+                break
+            frame = bytes(buf[i:end])
+            msg, reason = self._check(frame, commit)
+            if msg is None:
+                yield frame[:1], None, reason
+                i += 1                      # resynchronise one byte on
+            else:
+                yield frame, msg, ""
+                i = end
+        del buf[:i]
+
+    def feed(self, data: bytes) -> list:
+        self._buf += data
+        out = []
+        for raw, msg, reason in self._frames(self._buf, commit=True):
+            if msg is None:
+                if reason != "junk":
+                    self._stats.count(reason)
+                msg = mavlink2.MAVLink_bad_data(raw, reason)
+            out.append(msg)
+        return out
+
+    def verifies_peer(self, datagram: bytes) -> bool:
+        """Does ``datagram`` hold a frame that would be accepted from a new peer? Changes no state.
+
+        Under ``required`` only a verified signature counts (an unsigned HEARTBEAT allowed for
+        radios does not); a frame with an unknown id never counts unless its signature verifies.
+        """
+        for raw, msg, _ in self._frames(bytearray(datagram), commit=False):
+            if msg is None:
+                continue
+            signed = raw[0] == V2_MAGIC and raw[2] & SIGNED_FLAG and self.policy.sign != "off"
+            if self.policy.sign == "required" and not signed:
+                continue
+            if isinstance(msg, mavlink2.MAVLink_unknown) and not signed:
+                continue
+            return True
+        return False
 
 
 class Codec:
-    """Encoder for our messages plus one parser per link."""
+    """Encoder for our messages plus one :class:`LinkDecoder` per link."""
 
-    def __init__(self, system_id: int, component_id: int, signing_key: bytes | None = None,
-                 wall_time_us: int = 0, allow_unsigned: frozenset[int] = frozenset()) -> None:
+    def __init__(self, system_id: int, component_id: int, signer: Signer | None = None,
+                 allow_unsigned: frozenset[int] = frozenset(), autopilot: LinkPolicy = LinkPolicy(),
+                 gcs: LinkPolicy = LinkPolicy("required")) -> None:
         self.system_id = system_id
         self.component_id = component_id
-        self._key = signing_key
+        self.signer = signer
         self._allow_unsigned = allow_unsigned
-        self.encoder = self._new(wall_time_us)
-        if signing_key is not None:
-            self.encoder.signing.sign_outgoing = True
-        self._parsers: dict[str, mavlink2.MAVLink] = {}
-        self._wall_time_us = wall_time_us
-
-    def _new(self, wall_time_us: int) -> mavlink2.MAVLink:
-        mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
-        mav.robust_parsing = True
-        if self._key is not None:
-            mav.signing.secret_key = self._key
-            mav.signing.timestamp = max(0, (wall_time_us - SIGNING_EPOCH_US) // 10)
-            mav.signing.link_id = 0
-            mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in self._allow_unsigned
-        return mav
+        self._roles = (autopilot, gcs)
+        self.encoder = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self._links: dict[str, tuple[LinkPolicy, int]] = {}
+        self._decoders: dict[str, LinkDecoder] = {}
+        self.stats = CodecStats()
 
     @property
     def signing(self) -> bool:
-        return self._key is not None
+        return self.signer is not None
+
+    def attach(self, links: list) -> None:
+        """Give each link its policy (the first is the autopilot's, the rest GCS links), its
+        signature link id (its index) and, for ``udpin``, the peer validator and table size."""
+        for index, link in enumerate(links):
+            policy = self._roles[0 if index == 0 else 1]
+            self._links[link.name] = (policy, index)
+            self._decoders.pop(link.name, None)
+            if hasattr(link, "validator"):
+                link.validator = self._decoder(link.name).verifies_peer
+            if hasattr(link, "peers"):
+                link.peers.max_peers = policy.max_peers
+
+    def _decoder(self, link_name: str) -> LinkDecoder:
+        decoder = self._decoders.get(link_name)
+        if decoder is None:
+            policy, _ = self._links.get(link_name, (self._roles[1], 0))   # unknown links: the strict one
+            decoder = self._decoders[link_name] = LinkDecoder(policy, self.signer, self._allow_unsigned, self.stats)
+        return decoder
+
+    def policy(self, link_name: str) -> LinkPolicy:
+        return self._decoder(link_name).policy
 
     def encode(self, message) -> bytes:
-        """Frame one message (MAVLink 2; signed when a key is set)."""
+        """Frame one message, MAVLink 2, unsigned (see :meth:`for_link`)."""
         return message.pack(self.encoder)
 
+    def for_link(self, link_name: str, frame: bytes) -> bytes:
+        """The frame as it goes out on ``link_name``: signed there when the link signs.
+
+        A frame that was signed elsewhere is re-signed with our timestamp; a MAVLink 1 frame or
+        one whose message id we do not know (its CRC cannot be redone) goes out unchanged."""
+        if self.signer is None or self.policy(link_name).sign == "off" or frame[0] != V2_MAGIC:
+            return frame
+        entry = mavlink2.mavlink_map.get(_msg_id(frame))
+        if entry is None:
+            return frame
+        body = bytearray(frame[:-SIGNATURE_BYTES - 2] if frame[2] & SIGNED_FLAG else frame[:-2])
+        body[2] |= SIGNED_FLAG
+        crc = mavlink2.x25crc(bytes(body[1:]) + bytes([entry.crc_extra])).crc
+        _, link_id = self._links.get(link_name, (None, 0))
+        return self.signer.sign(bytes(body) + crc.to_bytes(2, "little"), link_id)
+
     def decode(self, link_name: str, data: bytes) -> list:
-        """Parse bytes from one link; bad frames come back as ``BAD_DATA`` messages, never raise."""
-        parser = self._parsers.get(link_name)
-        if parser is None:
-            parser = self._parsers[link_name] = self._new(self._wall_time_us)
-        return parser.parse_buffer(data) or []
+        """Parse bytes from one link; bad or refused frames come back as ``BAD_DATA``, never raise."""
+        return self._decoder(link_name).feed(data)
 
     def rejected_signatures(self) -> int:
-        return sum(p.signing.reject_count + p.signing.badsig_count for p in self._parsers.values())
+        return sum(self.stats.refused.get(r, 0) for r in SIGNATURE_REASONS)

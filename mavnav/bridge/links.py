@@ -1,30 +1,40 @@
-"""Links move bytes, nothing else: serial, UDP out, UDP in, TCP client. All non-blocking.
+"""Links move bytes, nothing else: serial, UDP out, UDP in, TCP client, TCP server. All non-blocking.
 
 One URL syntax in config and CLI:
 
 - ``serial:/dev/ttySAC0:921600`` — a UART (opened through drivers.linux, pyserial)
 - ``udpout:127.0.0.1:14550`` — send to a fixed peer (and read its replies)
-- ``udpin:0.0.0.0:14540`` — listen; reply to whoever spoke (every peer heard in the last 10 s)
+- ``udpin:0.0.0.0:14540`` — listen; reply only to peers that sent a valid MAVLink frame
 - ``tcp:127.0.0.1:5760`` — connect to a server (ArduPilot SITL), reconnecting when it drops
+- ``tcpin:0.0.0.0:5760`` — be the server a ground station connects to (one client at a time)
 
-A write that cannot go out at once is dropped and counted, never waited for: the event loop
-must not block longer than one IMU period.
+Host names are resolved once, when the link opens (a failing name is a :class:`LinkError`
+then, not a DNS lookup stalling the loop on every send). IPv4 only, like MAVProxy's defaults.
+
+A write that cannot go out at once is queued up to a bound (serial, TCP) or dropped (UDP) and
+counted, never waited for: the event loop must not block longer than one IMU period.
+
+``udpin`` peers (what a GCS or MAVProxy ``--out udp:`` needs, without being an amplifier): a
+datagram from an address we have not verified reaches the parser only if the link's validator
+(set by the codec, see :meth:`mavnav.bridge.codec.Codec.attach`) finds a valid frame in it —
+signed, when the link requires signing. At most ``max_peers`` addresses are kept; a peer silent
+for ``PEER_TIMEOUT_US`` is forgotten. An unverified address gets nothing back, so the bytes out to
+it (0) never exceed the bytes it sent.
 """
 
 from __future__ import annotations
 
-import errno
 import socket
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from mavnav.drivers.linux import open_serial
-
 PEER_TIMEOUT_US = 10_000_000
-TCP_RETRY_US = 1_000_000
+DEFAULT_MAX_PEERS = 4
+KINDS = ("serial", "udpout", "udpin", "tcp", "tcpin")
 
 
 class LinkError(ValueError):
-    """A bad link URL; the message says what was expected."""
+    """A bad link URL or an unresolvable host; the message says what was expected."""
 
 
 @dataclass
@@ -34,6 +44,8 @@ class LinkStats:
     drops: int = 0
     errors: int = 0
     last_error: str = ""
+    refused_datagrams: int = 0     # udpin: from an unverified address, no valid frame
+    refused_peers: int = 0         # udpin/tcpin: a new peer while the table was full
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,14 +58,14 @@ class LinkUrl:
         return f"{self.kind}:{self.host_or_path}:{self.number}"
 
 
-USAGE = "expected serial:/dev/ttyX:BAUD, udpout:HOST:PORT, udpin:HOST:PORT or tcp:HOST:PORT"
+USAGE = "expected serial:/dev/ttyX:BAUD, udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT"
 
 
 def parse_url(url: str) -> LinkUrl:
     """Split and check a link URL; :class:`LinkError` names what is wrong."""
     kind, sep, rest = url.partition(":")
     where, sep2, number = rest.rpartition(":")
-    if not sep or not sep2 or kind not in ("serial", "udpout", "udpin", "tcp") or not where:
+    if not sep or not sep2 or kind not in KINDS or not where:
         raise LinkError(f"link {url!r}: {USAGE}")
     try:
         n = int(number)
@@ -66,54 +78,68 @@ def parse_url(url: str) -> LinkUrl:
     return LinkUrl(kind, where, n)
 
 
-class SerialLink:
-    def __init__(self, url: LinkUrl) -> None:
-        self.name = str(url)
-        self._port = open_serial(url.host_or_path, url.number)
-        self.stats = LinkStats()
+def resolve(url: LinkUrl, kind: int) -> tuple[str, int]:
+    """``(IPv4 address, port)`` for a URL's host, looked up once; :class:`LinkError` if unknown."""
+    try:
+        infos = socket.getaddrinfo(url.host_or_path, url.number, socket.AF_INET, kind)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise LinkError(f"link {url}: cannot resolve host {url.host_or_path!r} ({exc})") from None
+    return infos[0][4][:2]
 
-    def fileno(self) -> int | None:
-        return self._port.fileno()
 
-    def read(self, now_us: int = 0) -> bytes:
-        try:
-            data = self._port.read(4096)
-        except OSError as exc:
-            self.stats.errors += 1
-            self.stats.last_error = str(exc)
-            return b""
-        self.stats.bytes_in += len(data)
-        return data
+class PeerTable:
+    """Verified peer addresses with the time each was last heard; bounded, silent ones expire."""
 
-    def write(self, data: bytes, now_us: int = 0) -> None:
-        try:
-            self._port.write(data)
-            self.stats.bytes_out += len(data)
-        except OSError as exc:   # SerialTimeoutException, unplugged adapter
-            self.stats.drops += 1
-            self.stats.last_error = str(exc)
+    def __init__(self, max_peers: int, timeout_us: int = PEER_TIMEOUT_US) -> None:
+        self.max_peers = max_peers
+        self._timeout_us = timeout_us
+        self._heard: dict[tuple[str, int], int] = {}
 
-    def close(self) -> None:
-        self._port.close()
+    def expire(self, now_us: int) -> None:
+        if any(now_us - t > self._timeout_us for t in self._heard.values()):
+            self._heard = {p: t for p, t in self._heard.items() if now_us - t <= self._timeout_us}
+
+    def known(self, peer: tuple[str, int]) -> bool:
+        return peer in self._heard
+
+    def heard(self, peer: tuple[str, int], now_us: int) -> None:
+        """Refresh a known peer (call :meth:`admit` for a new one)."""
+        self._heard[peer] = now_us
+
+    def admit(self, peer: tuple[str, int], now_us: int) -> bool:
+        """Add a new verified peer; False when the table is full of peers heard recently."""
+        self.expire(now_us)
+        if peer not in self._heard and len(self._heard) >= self.max_peers:
+            return False
+        self._heard[peer] = now_us
+        return True
+
+    def peers(self) -> list[tuple[str, int]]:
+        return list(self._heard)
+
+    def __len__(self) -> int:
+        return len(self._heard)
 
 
 class UdpLink:
-    """``udpout`` (fixed peer) or ``udpin`` (bound, replies to the peers heard)."""
+    """``udpout`` (fixed peer) or ``udpin`` (bound, replies to verified peers only)."""
 
-    def __init__(self, url: LinkUrl) -> None:
+    def __init__(self, url: LinkUrl, max_peers: int = DEFAULT_MAX_PEERS) -> None:
         self.name = str(url)
+        address = resolve(url, socket.SOCK_DGRAM)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.setblocking(False)
         self._fixed = url.kind == "udpout"
         if self._fixed:
-            self._sock.bind(("0.0.0.0" if url.host_or_path not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+            self._sock.bind(("127.0.0.1" if address[0].startswith("127.") else "0.0.0.0", 0))
         else:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            self._sock.bind((url.host_or_path, url.number))
-        self._peers: dict[tuple[str, int], int] = {}
-        self._target = (url.host_or_path, url.number) if self._fixed else None
+            self._sock.bind(address)
+        self._target = address if self._fixed else None
+        self.peers = PeerTable(max_peers)
+        # bytes → "contains a frame that verifies this peer"; the codec sets the real one
+        self.validator: Callable[[bytes], bool] | None = None
         self.stats = LinkStats()
-        self._now_us = 0
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -122,10 +148,23 @@ class UdpLink:
     def fileno(self) -> int | None:
         return self._sock.fileno()
 
+    def _accept(self, data: bytes, peer: tuple[str, int], now_us: int) -> bool:
+        if self._fixed:
+            return True
+        if self.peers.known(peer):
+            self.peers.heard(peer, now_us)
+            return True
+        if self.validator is None or not self.validator(data):
+            self.stats.refused_datagrams += 1
+            return False
+        if not self.peers.admit(peer, now_us):
+            self.stats.refused_peers += 1
+            return False
+        return True
+
     def read(self, now_us: int = 0) -> bytes:
-        self._now_us = now_us
         chunks = []
-        while True:
+        for _ in range(256):              # bounded: a flood cannot keep one read going forever
             try:
                 data, peer = self._sock.recvfrom(65536)
             except (BlockingIOError, InterruptedError):
@@ -134,19 +173,17 @@ class UdpLink:
                 self.stats.errors += 1
                 self.stats.last_error = str(exc)
                 break
-            chunks.append(data)
-            self._peers[peer] = now_us
-        data = b"".join(chunks)
-        self.stats.bytes_in += len(data)
-        return data
+            self.stats.bytes_in += len(data)
+            if self._accept(data, peer[:2], now_us):
+                chunks.append(data)
+        return b"".join(chunks)
 
     def write(self, data: bytes, now_us: int = 0) -> None:
-        self._now_us = now_us
         if self._fixed:
             targets = [self._target]
         else:
-            self._peers = {p: t for p, t in self._peers.items() if now_us - t <= PEER_TIMEOUT_US}
-            targets = list(self._peers)
+            self.peers.expire(now_us)
+            targets = self.peers.peers()
         for target in targets:
             try:
                 self._sock.sendto(data, target)
@@ -161,95 +198,24 @@ class UdpLink:
         self._sock.close()
 
 
-class TcpLink:
-    """TCP client (e.g. ArduPilot SITL's SERIAL1 on 5762); reconnects every second while down."""
+def open_link(url: str, max_peers: int = DEFAULT_MAX_PEERS):
+    """Open a link from its URL (``max_peers``: the udpin peer-table size)."""
+    from mavnav.bridge.stream_links import SerialLink, TcpLink, TcpServerLink
 
-    def __init__(self, url: LinkUrl) -> None:
-        self.name = str(url)
-        self._address = (url.host_or_path, url.number)
-        self._sock: socket.socket | None = None
-        self._connected = False
-        self._retry_at_us = 0
-        self.stats = LinkStats()
-        self._connect(0)
-
-    def _connect(self, now_us: int) -> None:
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self._sock.setblocking(False)
-        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        code = self._sock.connect_ex(self._address)
-        self._connected = code == 0
-        if code not in (0, errno.EINPROGRESS, errno.EALREADY):
-            self._drop(now_us, OSError(code, errno.errorcode.get(code, str(code))))
-
-    def _drop(self, now_us: int, exc: OSError) -> None:
-        self.stats.errors += 1
-        self.stats.last_error = str(exc)
-        if self._sock is not None:
-            self._sock.close()
-        self._sock, self._connected = None, False
-        self._retry_at_us = now_us + TCP_RETRY_US
-
-    def fileno(self) -> int | None:
-        return self._sock.fileno() if self._sock is not None else None
-
-    def _ready(self, now_us: int) -> bool:
-        if self._sock is None:
-            if now_us >= self._retry_at_us:
-                self._connect(now_us)
-            return self._connected
-        if not self._connected:
-            err = self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_ERROR)
-            if err:
-                self._drop(now_us, OSError(err, errno.errorcode.get(err, str(err))))
-                return False
-            try:
-                self._sock.getpeername()
-                self._connected = True
-            except OSError:
-                return False
-        return True
-
-    def read(self, now_us: int = 0) -> bytes:
-        if not self._ready(now_us):
-            return b""
-        try:
-            data = self._sock.recv(65536)
-        except (BlockingIOError, InterruptedError):
-            return b""
-        except OSError as exc:
-            self._drop(now_us, exc)
-            return b""
-        if not data:
-            self._drop(now_us, OSError(errno.ECONNRESET, "connection closed by peer"))
-            return b""
-        self.stats.bytes_in += len(data)
-        return data
-
-    def write(self, data: bytes, now_us: int = 0) -> None:
-        if not self._ready(now_us):
-            self.stats.drops += 1
-            return
-        try:
-            sent = self._sock.send(data)
-            self.stats.bytes_out += sent
-            if sent < len(data):
-                self.stats.drops += 1
-        except (BlockingIOError, InterruptedError):
-            self.stats.drops += 1
-        except OSError as exc:
-            self._drop(now_us, exc)
-
-    def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-
-
-def open_link(url: str):
-    """Open a link from its URL."""
     spec = parse_url(url)
     if spec.kind == "serial":
         return SerialLink(spec)
     if spec.kind in ("udpout", "udpin"):
-        return UdpLink(spec)
+        return UdpLink(spec, max_peers)
+    if spec.kind == "tcpin":
+        return TcpServerLink(spec)
     return TcpLink(spec)
+
+
+def __getattr__(name: str):
+    """``SerialLink``, ``TcpLink`` and ``TcpServerLink`` live in :mod:`mavnav.bridge.stream_links`."""
+    if name in ("SerialLink", "TcpLink", "TcpServerLink"):
+        from mavnav.bridge import stream_links
+
+        return getattr(stream_links, name)
+    raise AttributeError(name)

@@ -51,7 +51,8 @@ def test_param_set_storm_never_lets_an_invalid_value_through(tmp_path):
 def test_signing_refuses_every_unsigned_or_badly_signed_param_set(tmp_path):
     (tmp_path / "config").mkdir()
     key = write_signing_key(tmp_path / "config" / "key", "storm")
-    replace = {'params_file = "sitl-params.toml"': 'params_file = "sitl-params.toml"\nsigning_key_file = "key"'}
+    replace = {'params_file = "sitl-params.toml"':       # the only link is the first: make it require signing
+               'params_file = "sitl-params.toml"\nsigning_key_file = "key"\nautopilot_sign = "required"'}
     with gcs_bridge(tmp_path, replace) as (gcs, link, clock, bridge):
         drive(bridge, clock, 1.2, peers=[gcs])
         for k in range(200):

@@ -9,6 +9,9 @@ from mavnav.bridge.links import LinkError, UdpLink, parse_url
 from tests.mavnav.bridge.harness import Peer, drive, free_udp_port, is_signed, make_bridge
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
+# the bridge's only link is the first, i.e. the autopilot's: make it require signing
+SIGNED_ONLY_LINK = {'params_file = "sitl-params.toml"':
+                    'params_file = "sitl-params.toml"\nsigning_key_file = "key"\nautopilot_sign = "required"'}
 
 
 def test_url_parsing():
@@ -42,8 +45,7 @@ def test_timesync_round_trip(tmp_path):
 def test_signing_refuses_unsigned_param_set_and_accepts_signed(tmp_path):
     (tmp_path / "config").mkdir()
     key = write_signing_key(tmp_path / "config" / "key", "correct horse battery staple")
-    gcs, link, clock, bridge = bridged(tmp_path, {'params_file = "sitl-params.toml"':
-                                                  'params_file = "sitl-params.toml"\nsigning_key_file = "key"'})
+    gcs, link, clock, bridge = bridged(tmp_path, SIGNED_ONLY_LINK)
     drive(bridge, clock, 1.2, peers=[gcs])
     assert gcs.received and all(is_signed(m) for m in gcs.received)        # we sign what we send
     for _ in range(5):
