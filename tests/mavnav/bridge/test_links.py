@@ -83,12 +83,12 @@ def test_queued_port_keeps_a_partly_sent_unit_and_counts_what_it_drops():
         def close(self):
             pass
 
-    port = QueuedPort(Fd(), limit_bytes=1000)
+    port = QueuedPort(Fd(), limit_bytes=1)           # smaller than a unit: a partly sent one must stay
     units = [bytes([i % 251]) * 300 for i in range(400)]
     with deadline(5.0, "queued writes"):
         for unit in units:
             port.write(unit)
-    assert port.stats.dropped_writes > 0 and port.stats.queued_bytes <= 1000 + 300
+    assert port.stats.dropped_writes > 0 and port.stats.queued_bytes <= 300
     os.set_blocking(master, False)
     got = b""
     for _ in range(2000):
