@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str | None, str]] = {
     "params": ("params_cmd", "list the parameters a ground station sees"),
     "config": ("config_cmd", "check a configuration file"),
     "sonar-address": ("sonar_address_cmd", "change the MB1242's I2C address (asks for confirmation)"),
+    "signing": ("signing_cmd", "MAVLink 2 signing: `signing keygen FILE` creates a key file"),
 }
 
 
