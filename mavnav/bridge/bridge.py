@@ -105,7 +105,8 @@ class Bridge:
         ids = (options.system_id, options.component_id)
         self.routes = RouteTable(*ids)
         self.params = ParamServer(*ids, list(param_schema()) + self._bridge_specs, self.param_value,
-                                  self.apply_params, persist or (lambda values: None), self.notify)
+                                  self.apply_params, persist or (lambda values: None),
+                                  lambda severity, text: self.notify(severity, text, chatter=True))
         self.commands = CommandServer(*ids, mavnav.__version__, self.set_message_interval, self.restart_filter,
                                       self._message_on_request)
         self.timesync = TimeSync()
@@ -352,9 +353,10 @@ class Bridge:
         drops = sum(getattr(link.stats, "drops", 0) for link in self.links)
         return messages.sys_status(present, enabled, healthy, self.stats.bad_frames, drops)
 
-    def notify(self, severity: int, text: str) -> None:
-        """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks)."""
-        self.texts.notify(severity, text, self.clock.now_us())
+    def notify(self, severity: int, text: str, chatter: bool = False) -> None:
+        """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks). ``chatter``:
+        a refusal (bad PARAM_SET...), sent only when no sensor or filter text is waiting."""
+        self.texts.notify(severity, text, self.clock.now_us(), chatter)
 
     # -- MAVLink out --------------------------------------------------------------------------------
     def send(self, msg, links: list | None = None) -> None:
