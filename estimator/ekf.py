@@ -37,6 +37,12 @@ VEL_VAR_LIMIT = 1.0e6
 QUAT_NORM_TOLERANCE = 0.1
 
 
+def _real(value) -> float:
+    """A measurement as a float; NaN (refused as non-finite) for anything that is not a real number,
+    e.g. the complex height of a negative pressure."""
+    return float(value) if isinstance(value, (int, float, np.floating, np.integer)) else math.nan
+
+
 @dataclass(frozen=True, slots=True)
 class EkfOptions:
     """Structural choices, fixed for the life of a filter (not live parameters)."""
@@ -201,14 +207,14 @@ class Ekf:
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
-        z = float(range_m)
+        z = _real(range_m)
         if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, 1, "out of range")
         return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic, (self._tilt,))
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
-        return self._fuse_scalar("baro", baro_height, float(height_m), t_us, self._frozen_kinematic)
+        return self._fuse_scalar("baro", baro_height, _real(height_m), t_us, self._frozen_kinematic)
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
         """Tilt-compensate the field with the current roll/pitch and fuse the heading."""
@@ -220,7 +226,7 @@ class Ekf:
 
     def fuse_yaw(self, yaw_rad: float, t_us: int) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
-        return self._fuse_scalar("mag", mag_yaw, float(yaw_rad), t_us, None, wrap=True)
+        return self._fuse_scalar("mag", mag_yaw, _real(yaw_rad), t_us, None, wrap=True)
 
     def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
         """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mavnav import sample_checks
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.alignment import align
 from mavnav.estimator.ekf import Ekf, InitialSigmas
@@ -174,7 +175,7 @@ class Pipeline:
     # -- inputs ----------------------------------------------------------------------------------
     def on_gps(self, fix: GpsFix) -> None:
         self.stats.gps += 1
-        if not math.isfinite(fix.lat_deg + fix.lon_deg + fix.alt_msl_m + fix.geoid_sep_m):
+        if sample_checks.gps_problem(fix):
             self.stats.rejected_inputs += 1      # a broken fix must not become the origin
             return
         self._gps.append(fix)
@@ -221,6 +222,9 @@ class Pipeline:
 
     def on_imu(self, sample: ImuSample) -> None:
         self.stats.imu += 1
+        if not sample_checks.motion_ok(sample):
+            self.stats.rejected_inputs += 1      # non-finite or impossible: never integrated
+            return
         previous, self._last_imu = self._last_imu, sample
         if not self.ekf.initialized:
             self._try_start(sample)
@@ -253,8 +257,7 @@ class Pipeline:
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
-        if not math.isfinite(sum(sample.gyro_rad_s) + sum(sample.accel_m_s2) + sum(sample.mag_gauss)
-                             + sample.pressure_pa):
+        if not sample_checks.mag_ok(sample.mag_gauss):
             self.stats.rejected_inputs += 1      # NaN/inf must not enter the alignment average
             return
         self._align.append(sample)
@@ -295,7 +298,7 @@ class Pipeline:
         # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
         sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, pos_down_m=0.05 if height > 0 else None, vel_m_s=0.1)
         self.ekf.initialize(pos, [0.0, 0.0, 0.0], q, sigmas)
-        self._ref_pressure_pa = pressure if pressure > 0 else None
+        self._ref_pressure_pa = pressure if sample_checks.pressure_ok(pressure) else None   # else: no baro
         self._start_height_m = -float(pos[2])
         self._gps.clear()
         self._sonar.clear()
@@ -323,10 +326,16 @@ class Pipeline:
         t = sample.t_us
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
-            self._report(ekf.fuse_mag(np.array(sample.mag_gauss), self.options.declination_rad, t))
+            if sample_checks.mag_ok(sample.mag_gauss):
+                self._report(ekf.fuse_mag(np.array(sample.mag_gauss), self.options.declination_rad, t))
+            else:
+                self.stats.rejected_inputs += 1
         if t >= self._next_baro_us and self._ref_pressure_pa:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
-            self._on_baro(sample.pressure_pa, t)
+            if sample_checks.pressure_ok(sample.pressure_pa):
+                self._on_baro(sample.pressure_pa, t)
+            else:
+                self.stats.rejected_inputs += 1  # a negative pressure has no ISA height (a complex one)
 
     def _on_baro(self, pressure_pa: float, t: int) -> None:
         """Baro height: the stuck-sonar witness always; fused (model bias) above the sonar's range."""

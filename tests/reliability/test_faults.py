@@ -74,7 +74,8 @@ def test_nan_in_any_sensor_field_never_reaches_the_filter(tmp_path):
     r = run_with_faults(tmp_path, "hover", 15.0, wrap=poison_nan)
     ekf = r.sim.bridge.ekf
     assert np.isfinite(ekf.x).all() and np.isfinite(ekf.P).all() and ekf.reset_counter == 0
-    assert ekf.rejected["imu"] > 50 and r.sim.bridge.pipeline.stats.rejected_inputs > 3
+    # refused before the filter (mavnav.sample_checks), so predict never even sees them
+    assert ekf.rejected["imu"] == 0 and r.sim.bridge.pipeline.stats.rejected_inputs > 50
     assert r.table["horizontal position m"][0] < 3.0
 
 

@@ -1,0 +1,56 @@
+"""Plausibility of sensor samples before they reach the filter: pure functions, SI units.
+
+A value outside these limits is not a measurement of anything that flies, whatever the sensor:
+the limits are the filter's own (beyond the ADIS16407's full scale of ±350 °/s and ±18 g; ±16
+gauss against its ±3.5) and the atmosphere's range, so a real reading is never refused here
+(saturation is a separate matter).
+The pipeline drops what fails and counts it in ``PipelineStats.rejected_inputs``; the filter's
+``fuse_*`` functions refuse non-finite values again on their own.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mavnav.drivers.samples import GpsFix, ImuSample
+from mavnav.estimator.ekf import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S
+
+MAG_LIMIT_GAUSS = 16.0
+PRESSURE_MIN_PA = 1_000.0         # ≈ 31 km up
+PRESSURE_MAX_PA = 120_000.0       # above any sea-level record (108.4 kPa)
+GPS_ALT_MIN_M, GPS_ALT_MAX_M = -500.0, 10_000.0
+GPS_SPEED_MAX_M_S = 600.0
+
+
+def _within(values, limit: float) -> bool:
+    return all(math.isfinite(v) and abs(v) <= limit for v in values)
+
+
+def motion_ok(sample: ImuSample) -> bool:
+    """Gyro and accelerometer finite and physically possible (what predict integrates)."""
+    return _within(sample.gyro_rad_s, GYRO_LIMIT_RAD_S) and _within(sample.accel_m_s2, ACCEL_LIMIT_M_S2)
+
+
+def mag_ok(mag_gauss) -> bool:
+    return _within(mag_gauss, MAG_LIMIT_GAUSS)
+
+
+def pressure_ok(pressure_pa: float) -> bool:
+    """A pressure the ISA height formula can take (a negative one would make it complex)."""
+    return isinstance(pressure_pa, (int, float)) and PRESSURE_MIN_PA <= pressure_pa <= PRESSURE_MAX_PA
+
+
+def gps_problem(fix: GpsFix) -> str:
+    """Why a fix cannot be a position on Earth, or "" if it can."""
+    if not (math.isfinite(fix.lat_deg) and abs(fix.lat_deg) <= 90.0):
+        return f"latitude {fix.lat_deg}"
+    if not (math.isfinite(fix.lon_deg) and abs(fix.lon_deg) <= 180.0):
+        return f"longitude {fix.lon_deg}"
+    height = fix.alt_msl_m + fix.geoid_sep_m
+    if not (math.isfinite(height) and GPS_ALT_MIN_M <= fix.alt_msl_m <= GPS_ALT_MAX_M):
+        return f"altitude {fix.alt_msl_m} m"
+    if fix.speed_m_s is not None and not (math.isfinite(fix.speed_m_s) and 0.0 <= fix.speed_m_s <= GPS_SPEED_MAX_M_S):
+        return f"speed {fix.speed_m_s} m/s"
+    if fix.course_deg is not None and not math.isfinite(fix.course_deg):
+        return f"course {fix.course_deg}"
+    return ""
