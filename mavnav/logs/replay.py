@@ -22,6 +22,7 @@ from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.clock import SteppedClock
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.logs.recorder import RAW_RANGE_ID
+from mavnav.logs.same_file import refuse_overwriting_inputs
 from mavnav.logs.tlog import TlogWriter, read_sensors
 
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
@@ -95,6 +96,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     parameter file ``params_file`` (read, never written). Without it the replay depends only on its
     inputs, the config and ``changes``: the live parameter file of ``mavnav run``/``sitl`` is never read.
     """
+    refuse_overwriting_inputs(dst, src, params_file)
     clock = SteppedClock(0)
     rate = imu_rate_hz(src)
     if rate is not None and abs(rate - config.imu.sample_rate_hz) > 0.05 * config.imu.sample_rate_hz:
