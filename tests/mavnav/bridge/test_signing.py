@@ -169,3 +169,44 @@ def test_key_file_format_is_one_and_the_same_for_writer_reader_and_mavproxy(tmp_
     os.symlink(tmp_path / "raw", tmp_path / "link")
     with pytest.raises(SigningError, match="cannot open"):
         load_signing_key(tmp_path / "link")
+
+
+def test_udpin_with_signing_required_admits_a_peer_only_for_a_signed_frame(tmp_path):
+    import socket
+
+    from mavnav.bridge.links import open_link
+    (tmp_path / "config").mkdir()
+    key = write_signing_key(tmp_path / "config" / "key", "pass phrase")
+    port = free_udp_port()
+    link = open_link(f"udpin:127.0.0.1:{port}")
+    clock, _, bridge = make_bridge(tmp_path, [link], {'params_file = "sitl-params.toml"':
+                                                      KEY_LINE + '\nautopilot_sign = "required"'})
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.setblocking(False)
+    mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    sock.sendto(mav.heartbeat_encode(6, 8, 0, 0, 4).pack(mav), ("127.0.0.1", port))   # unsigned: radios may
+    drive(bridge, clock, 1.5, pump_every_s=0.05)
+    assert len(link.peers) == 0
+    with pytest.raises(BlockingIOError):
+        sock.recv(65536)                                    # nothing came back
+    mav.signing.secret_key, mav.signing.sign_outgoing = key, True
+    mav.signing.timestamp = bridge.codec.signer.timestamp
+    sock.sendto(mav.heartbeat_encode(6, 8, 0, 0, 4).pack(mav), ("127.0.0.1", port))
+    drive(bridge, clock, 1.5, pump_every_s=0.05)
+    assert len(link.peers) == 1 and len(sock.recv(65536)) > 0
+    sock.close()
+    link.close()
+
+
+def test_keygen_writes_a_passphrase_file_mavproxy_can_use(tmp_path, capsys):
+    from mavnav.cli import main
+    path = tmp_path / "signing.key"
+    assert main(["signing", "keygen", str(path)]) == 0
+    phrase = next(line.split(": ", 1)[1] for line in capsys.readouterr().out.splitlines()
+                  if line.startswith("passphrase: "))
+    assert (path.stat().st_mode & 0o777) == 0o600
+    assert load_signing_key(path) == hashlib.sha256(phrase.encode("ascii")).digest()
+    assert main(["signing", "keygen", str(path)]) == 1                      # never overwrites a key
+    assert main(["signing", "keygen", "--raw", str(tmp_path / "raw.key")]) == 0
+    assert len(load_signing_key(tmp_path / "raw.key")) == 32 and (tmp_path / "raw.key").stat().st_size == 32
