@@ -28,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from mavnav.config import load_config, load_preset, preset_path
     from mavnav.estimator.params import ParamError
+    from mavnav.logs.read_errors import LogReadError
     from mavnav.logs.replay import replay
 
     try:
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = replay(config, args.input, args.output, args.sensor_component, progress=sys.stderr.isatty(),
                         changes=changes, params_file=args.params)
-    except ConfigError as exc:
+    except (ConfigError, LogReadError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except ParamError as exc:

@@ -19,6 +19,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.estimator.quaternion import quat_from_euler
+from mavnav.logs.read_errors import log_reader
 from mavnav.logs.same_file import refuse_overwriting_inputs
 from mavnav.logs.tlog import TlogWriter
 
@@ -216,6 +217,7 @@ def import_dataflash(src: Path, dst: Path) -> ImportResult:
     return result
 
 
+@log_reader("src")
 def import_log(src: Path, dst: Path) -> ImportResult:
     refuse_overwriting_inputs(dst, src)              # before anything is opened for writing
     from mavnav.logs.nmea_import import import_nmea, looks_like_nmea  # it imports ImportResult from here

@@ -21,6 +21,7 @@ from mavnav.config import Config
 from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.clock import SteppedClock
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.logs.read_errors import log_reader
 from mavnav.logs.recorder import RAW_RANGE_ID
 from mavnav.logs.same_file import refuse_overwriting_inputs
 from mavnav.logs.tlog import TlogWriter, read_sensors
@@ -88,6 +89,7 @@ class ReplayResult:
     outputs: int = 0
 
 
+@log_reader("src")
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
            changes: dict[str, float] | None = None, params_file: Path | None = None):
     """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.

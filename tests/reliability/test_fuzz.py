@@ -86,3 +86,12 @@ def test_junk_on_a_tcp_link():
     from tests.reliability.fuzz import junk_over_tcp
     r = junk_over_tcp(200_000)
     assert r["sent"] > 150_000 and r["imu"] >= r["imu_expected"] - 2 and r["odometry"] >= 108
+
+
+def test_cut_and_corrupt_logs_give_one_line_errors_never_tracebacks(shared_data, tmp_path):
+    """A small sample here; benchmarks/security.py runs 1 000 per format."""
+    from tests.reliability.log_fuzz import fuzz_logs
+    for fmt, cases in (("tlog", 40), ("ulog", 40), ("dataflash", 25), ("nmea", 40)):
+        r = fuzz_logs(shared_data, tmp_path / fmt, fmt, cases, seed=11)
+        assert r["traceback"] == r["messy"] == r["hang"] == 0, r["examples"]
+        assert r["ok"] + r["error"] == cases
