@@ -9,9 +9,7 @@ long ones in `make soak`), with the full counts.
 from __future__ import annotations
 
 import argparse
-import os
 import random
-import stat
 import sys
 import tempfile
 import time
@@ -21,8 +19,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from report import emit, header  # noqa: E402
+from security import section_security  # noqa: E402
 
-from mavnav.bridge.codec import SigningError, load_signing_key, write_signing_key  # noqa: E402
 from tests.mavnav.bridge.harness import drive, gcs_bridge  # noqa: E402
 from tests.reliability.faults import CATALOG, gps_recovery_s, run_with_faults  # noqa: E402
 from tests.reliability.fuzz import (  # noqa: E402
@@ -88,47 +86,6 @@ def section_params() -> list[str]:
                 f"wrong target {counts['wrong target']} | {sent} | {bridge.params.accepted} | "
                 f"{bridge.params.refused} ({answers} PARAM_VALUE answers) | {counts['bad_seen']} (checked every 20 "
                 "messages) |"]
-
-
-def section_signing() -> list[str]:
-    d = tmp()
-    (d / "config").mkdir()
-    key = write_signing_key(d / "config" / "key", "storm")
-    replace = {'params_file = "sitl-params.toml"': 'params_file = "sitl-params.toml"\nsigning_key_file = "key"'}
-    with gcs_bridge(d, replace) as (gcs, link, clock, bridge):
-        drive(bridge, clock, 1.2, peers=[gcs])
-        n = 500
-        for k in range(n):
-            if k % 2:
-                gcs.conn.setup_signing(os.urandom(32), sign_outgoing=True)
-            else:
-                gcs.mav.signing.sign_outgoing, gcs.mav.signing.secret_key = False, None
-            gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
-            if k % 20 == 0:
-                drive(bridge, clock, 0.02, peers=[gcs], pump_every_s=0.01)
-        drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
-        refused_accepted = bridge.params.accepted
-        gcs.conn.setup_signing(key, sign_outgoing=True)
-        gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
-        drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
-        signed_ok = bridge.params.accepted - refused_accepted
-    params_mode = stat.S_IMODE((d / "config" / "sitl-params.toml").stat().st_mode) if (
-        d / "config" / "sitl-params.toml").exists() else None
-    key_mode = stat.S_IMODE((d / "config" / "key").stat().st_mode)
-    os.chmod(d / "config" / "key", 0o644)
-    try:
-        load_signing_key(d / "config" / "key")
-        readable = "accepted (wrong)"
-    except SigningError as exc:
-        readable = f"refused: \"{exc}\""
-    return ["## Security", "", "| check | result |", "|---|---|",
-            f"| {n} unsigned or wrongly signed PARAM_SETs with signing on | {refused_accepted} accepted |",
-            f"| a correctly signed PARAM_SET | {'accepted' if signed_ok == 1 else 'NOT accepted'} |",
-            "| PARAM_SET for other systems/components | ignored (see the storm above: wrong targets never applied) |",
-            f"| params file mode | {oct(params_mode) if params_mode is not None else 'written on first change'} "
-            "(created 0600 by the atomic writer) |",
-            f"| key file mode (write_signing_key) | {oct(key_mode)} |",
-            f"| key file readable by others | {readable} |"]
 
 
 def section_faults() -> list[str]:
@@ -204,7 +161,7 @@ def main() -> int:
     args = parser.parse_args()
     lines = header("Reliability", f"python benchmarks/reliability.py --soak-seconds {args.soak_seconds:g} "
                    f"--kills {args.kills}")
-    for part in (section_fuzz, section_params, section_signing, section_faults,
+    for part in (section_fuzz, section_params, section_security, section_faults,
                  lambda: section_persistence(args.kills), section_load, lambda: section_soak(args.soak_seconds)):
         t0 = time.perf_counter()
         lines += part() + ["", f"<sub>section time {time.perf_counter() - t0:.0f} s</sub>", ""]
