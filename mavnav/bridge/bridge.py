@@ -28,6 +28,7 @@ from mavnav.bridge.codec import Codec
 from mavnav.bridge.commands import CommandServer, ftp_nak
 from mavnav.bridge.health import GateNotices, Health
 from mavnav.bridge.origin import OriginSender, origin_fields
+from mavnav.bridge.param_guard import ParamGuard
 from mavnav.bridge.param_protocol import ParamServer
 from mavnav.bridge.routing import RouteTable, frame_source
 from mavnav.bridge.statustext import StatusTexts
@@ -122,6 +123,9 @@ class Bridge:
             "FILE_TRANSFER_PROTOCOL": (self._on_ftp, True),
             "TIMESYNC": (self._on_timesync, False),
         }
+        self.guard = ParamGuard()
+        self._rolling_back = False
+        self._persist = persist or (lambda values: None)
         self.sinks: list = []          # callables(bytes) that see every frame we send (recorder)
         self.recorders: list = []      # objects with imu(sample) / gps(fix) / range(sample), fed raw samples
 
@@ -133,7 +137,14 @@ class Bridge:
         return get_value(self.ekf.params, next(s for s in param_schema() if s.name == name))
 
     def apply_params(self, changes: dict[str, float]) -> None:
-        """Validate everything first, then swap: all of ``changes`` or none."""
+        """Validate everything first, then swap: all of ``changes`` or none. A change to the running
+        filter goes on probation (:mod:`mavnav.bridge.param_guard`)."""
+        before = self.params.values() if self.ekf.initialized and not self._rolling_back else None
+        self._swap_params(changes)
+        if before is not None:
+            self.guard.before_change(before, self.clock.now_us(), self.ekf.reset_counter)
+
+    def _swap_params(self, changes: dict[str, float]) -> None:
         bridge = {s.name: s for s in self._bridge_specs}
         ekf_changes = {k: v for k, v in changes.items() if k not in bridge}
         new_rates = dict(self.rates)
@@ -328,6 +339,9 @@ class Bridge:
             self.send(self._sys_status(now))
         for msg in self.texts.due(now):
             self.send(msg)
+        rollback = self.guard.check(now, self.ekf.reset_counter)
+        if rollback is not None:
+            self._roll_back(*rollback)
         autopilot_link = self.routes.first_link.get((self.options.system_id, self.autopilot.component_id))
         if autopilot_link is not None and self.autopilot.alive(now):
             request = self.timesync.request(now, self.options.system_id, self.autopilot.component_id)
@@ -352,6 +366,20 @@ class Bridge:
         present, enabled, healthy = self.health.sys_status_bits(self.ekf, self.pipeline.stats.statuses, now_us)
         drops = sum(getattr(link.stats, "drops", 0) for link in self.links)
         return messages.sys_status(present, enabled, healthy, self.stats.bad_frames, drops)
+
+    def _roll_back(self, good: dict[str, float], resets: int) -> None:
+        """Back to the last good parameters: applied, persisted, broadcast, reported."""
+        changed = [name for name, value in good.items() if self.param_value(name) != value]
+        self._rolling_back = True
+        try:
+            self.apply_params(good)
+        finally:
+            self._rolling_back = False
+        self._persist(self.params.values())
+        self.notify(mavlink2.MAV_SEVERITY_CRITICAL, f"params rolled back: {resets} EKF resets after change")
+        names = [s.name for s in self.params.specs]
+        for name in changed:
+            self.send(messages.param_value(name, self.param_value(name), len(names), names.index(name)))
 
     def notify(self, severity: int, text: str, chatter: bool = False) -> None:
         """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks). ``chatter``:
