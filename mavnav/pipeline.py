@@ -61,6 +61,7 @@ from mavnav.estimator.status import FusionStatus
 from mavnav.state_history import StateHistory
 
 SONAR_FRESH_US = 500_000
+PENDING_LIMIT = 64           # fixes / ranges kept for the next IMU sample or the alignment
 SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
 SONAR_GATE_TIMEOUT_US = 1_000_000   # refused this long in a row: the height is reset to the sonar
 BARO_OFFSET_GAIN = 0.05      # per baro reading at 10 Hz: the offset follows the estimate in ≈ 2 s
@@ -179,6 +180,7 @@ class Pipeline:
             self.stats.rejected_inputs += 1      # a broken fix must not become the origin
             return
         self._gps.append(fix)
+        del self._gps[:-PENDING_LIMIT]           # bounded while no IMU sample drains it (a dead IMU)
 
     def on_range(self, sample: RangeSample) -> bool:
         """Take a sonar reading; True if it is a usable distance (not no-echo, invalid or stuck)."""
@@ -218,6 +220,7 @@ class Pipeline:
         # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
         self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
         self._sonar.append(sample)
+        del self._sonar[:-PENDING_LIMIT]           # bounded while no IMU sample drains it (a dead IMU)
         return True
 
     def on_imu(self, sample: ImuSample) -> None:

@@ -41,3 +41,15 @@ def test_text_queue_evicts_the_least_severe_and_forgets_old_texts():
     for k in range(1000):
         q.push(4, f"flood {k}", now_us=10_000_000 + k, chatter=True)
     assert q.memory_size() <= 10 and q.stats.dropped_chatter == 999
+
+
+def test_with_a_dead_imu_pending_fixes_and_ranges_stay_bounded(tmp_path):
+    from mavnav.drivers.samples import RangeSample
+    from tests.mavnav.bridge.harness import fix_at
+    with gcs_bridge(tmp_path) as (gcs, link, clock, bridge):
+        for k in range(36_000):                                   # an hour of GPS and sonar, no IMU at all
+            t = 10_000_000 + k * 100_000
+            clock.set_us(t)
+            bridge.on_gps(fix_at(t))
+            bridge.on_range(RangeSample(t, 0.7 + 0.001 * (k % 2), True, 70))
+        assert len(bridge.pipeline._gps) <= 64 and len(bridge.pipeline._sonar) <= 64
