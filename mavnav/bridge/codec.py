@@ -75,6 +75,12 @@ def _frame_end(buf: bytearray, i: int) -> int | None:
     return end if end <= len(buf) else None
 
 
+def _next_magic(buf: bytearray, i: int) -> int:
+    """Index of the next MAVLink 2 or 1 start byte at or after ``i`` (``len(buf)`` if none)."""
+    hits = [k for k in (buf.find(V2_MAGIC, i), buf.find(V1_MAGIC, i)) if k >= 0]
+    return min(hits) if hits else len(buf)
+
+
 def _with_header(msg, frame: bytes):
     """pymavlink leaves an unknown message's header empty; routing needs its source ids."""
     if isinstance(msg, mavlink2.MAVLink_unknown) and frame[0] == V2_MAGIC:
@@ -126,11 +132,12 @@ class LinkDecoder:
     def _valid_frame_after(self, buf: bytearray, i: int) -> bool:
         """Is there a complete frame that passes every check after the incomplete one at ``i``?
         Then ``i`` was junk (its length byte made it swallow what follows); else we wait."""
-        for k in range(i + 1, len(buf)):
-            if buf[k] in (V2_MAGIC, V1_MAGIC):
-                end = _frame_end(buf, k)
-                if end is not None and self._check(bytes(buf[k:end]), commit=False)[0] is not None:
-                    return True
+        k = _next_magic(buf, i + 1)
+        while k < len(buf):
+            end = _frame_end(buf, k)
+            if end is not None and self._check(bytes(buf[k:end]), commit=False)[0] is not None:
+                return True
+            k = _next_magic(buf, k + 1)
         return False
 
     def _frames(self, buf: bytearray, commit: bool):
@@ -138,8 +145,7 @@ class LinkDecoder:
         i = 0
         while i < len(buf):
             start = i
-            while i < len(buf) and buf[i] not in (V2_MAGIC, V1_MAGIC):
-                i += 1
+            i = _next_magic(buf, i)
             if i > start:
                 yield bytes(buf[start:i]), None, "junk"
             if i >= len(buf):
