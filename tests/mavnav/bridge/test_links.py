@@ -198,3 +198,18 @@ def test_udpin_replies_only_to_verified_peers_at_most_n_and_forgets_silent_ones(
     assert len(link.peers) == 3 and link.peers.known(peers[3].sock.getsockname())
     assert not link.peers.known(peers[2].sock.getsockname())
     link.close()
+
+
+def test_gps_port_writes_never_wait_either():
+    from mavnav.drivers import nmea
+    from mavnav.drivers.linux import serial_opener
+    master, slave, path = undrained_pty()
+    port = serial_opener(path)(9600)
+    command = nmea.pmtk_baud(115200)
+    with deadline(5.0, "PMTK commands to a GPS UART nobody reads"):
+        for _ in range(5000):
+            port.write(command)
+    assert port.stats.dropped_writes > 0 and port.stats.queued_bytes <= 4096
+    port.close()
+    os.close(master)
+    os.close(slave)
