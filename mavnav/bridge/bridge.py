@@ -375,8 +375,11 @@ class Bridge:
             self.apply_params(good)
         finally:
             self._rolling_back = False
-        self._persist(self.params.values())
         self.notify(mavlink2.MAV_SEVERITY_CRITICAL, f"params rolled back: {resets} EKF resets after change")
+        try:
+            self._persist(self.params.values())
+        except OSError as exc:
+            self.notify(mavlink2.MAV_SEVERITY_WARNING, f"params rollback not saved: {exc.strerror or exc}")
         names = [s.name for s in self.params.specs]
         for name in changed:
             self.send(messages.param_value(name, self.param_value(name), len(names), names.index(name)))

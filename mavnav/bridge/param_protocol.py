@@ -54,6 +54,7 @@ class ParamServer:
         self._next_us = 0
         self.accepted = 0
         self.refused = 0
+        self.save_failures = 0
 
     def values(self) -> dict[str, float]:
         return {s.name: self._get(s.name) for s in self.specs}
@@ -99,6 +100,7 @@ class ParamServer:
             return []
         spec = self.specs[index]
         value = msg.param_value
+        old = self._get(name)
         try:
             if msg.param_type != mavlink2.MAV_PARAM_TYPE_REAL32:
                 raise ParamError(f"{name}: type {msg.param_type}, not REAL32")
@@ -110,8 +112,16 @@ class ParamServer:
             self.refused += 1
             self._notify(mavlink2.MAV_SEVERITY_WARNING, f"rejected {exc}")
             return [self._value(index)]
+        try:
+            self._persist(self.values())
+        except OSError as exc:           # full disk, state folder gone: keep flying on the old value
+            self._apply({name: old})
+            self.refused += 1
+            self.save_failures += 1
+            self._notify(mavlink2.MAV_SEVERITY_WARNING, f"PARAM_SET {name} not saved, kept old: "
+                                                        f"{exc.strerror or exc}")
+            return [self._value(index)]
         self.accepted += 1
-        self._persist(self.values())
         return [self._value(index)]
 
 
