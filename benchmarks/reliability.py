@@ -161,7 +161,7 @@ def main() -> int:
     args = parser.parse_args()
     lines = header("Reliability", f"python benchmarks/reliability.py --soak-seconds {args.soak_seconds:g} "
                    f"--kills {args.kills}")
-    for part in (section_fuzz, section_params, section_security, section_faults,
+    for part in (section_fuzz, section_params, lambda: section_security(kills=args.kills), section_faults,
                  lambda: section_persistence(args.kills), section_load, lambda: section_soak(args.soak_seconds)):
         t0 = time.perf_counter()
         lines += part() + ["", f"<sub>section time {time.perf_counter() - t0:.0f} s</sub>", ""]

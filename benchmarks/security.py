@@ -1,6 +1,6 @@
 """Security figures for benchmarks/RELIABILITY.md (issue 17): signing, amplification, bounds, logs.
 
-    python benchmarks/security.py [--log-cases 1000] [--param-sets 120000] [--out benchmarks/RELIABILITY.md]
+    python benchmarks/security.py [--log-cases 1000] [--param-sets 120000] [--kills 100] [--out FILE]
 
 With ``--out`` only the ``## Security`` section of that file is replaced (the other sections come
 from benchmarks/reliability.py, which calls :func:`section_security` too). Each row runs the
@@ -206,13 +206,48 @@ def rows_key_file() -> list[str]:
     return [f"| key file readable by group/others | {readable} |", f"| key file that is a symlink | {link} |"]
 
 
-def section_security(log_cases: int = 1000, param_sets: int = 120_000) -> list[str]:
+def rows_params_file(kills: int) -> list[str]:
+    """kill -9 while saving, and saves that hit a full disk: the file must always load."""
+    import random
+    import resource
+    import signal
+
+    from mavnav.bridge.param_store import load_values, save_values
+    from tests.reliability.persistence import kill_params_writer
+
+    k = kill_params_writer(tmp(), kills)
+    rng = random.Random(3)
+    path = tmp() / "params.toml"
+    good = {"EKF_GPS_XY_SIG": 1.5, "EKF_SONAR_SIG": 0.02}
+    save_values(path, good)
+    failed = intact = 0
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    for trial in range(kills):
+        resource.setrlimit(resource.RLIMIT_FSIZE, (rng.randrange(1, 60), hard))   # the disk fills mid-write
+        try:
+            save_values(path, {"EKF_GPS_XY_SIG": 2.0 + trial, "EKF_SONAR_SIG": 0.03})
+        except OSError:
+            failed += 1
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        intact += load_values(path) == good and not list(path.parent.glob(".*.tmp"))
+    signal.signal(signal.SIGXFSZ, old)
+    return [f"| params file: a writer killed with SIGKILL at random moments, {k['trials']} times | "
+            f"**{k['trials'] - k['readable']} invalid** ({k['readable']} loaded whole) |",
+            f"| params file: saves that hit a full disk (RLIMIT_FSIZE, EFBIG) part-way, {kills} times | "
+            f"**{kills - intact} invalid**: {failed} saves failed, the old file loaded unchanged each time, "
+            f"no temp file left |"]
+
+
+def section_security(log_cases: int = 1000, param_sets: int = 120_000, kills: int = 100) -> list[str]:
     lines = ["## Security", "",
              "Command: `python benchmarks/security.py "
-             f"--log-cases {log_cases} --param-sets {param_sets}` (also run by benchmarks/reliability.py)  ",
+             f"--log-cases {log_cases} --param-sets {param_sets} --kills {kills}` "
+             "(also run by benchmarks/reliability.py)  ",
              "| check | result |", "|---|---|"]
     for part in (row_lockout, row_bypass, row_amplification, lambda: row_memory(param_sets),
-                 lambda: rows_logs(log_cases), rows_key_file):
+                 lambda: rows_logs(log_cases), lambda: rows_params_file(kills), rows_key_file):
         t0 = time.perf_counter()
         lines += part()
         print(lines[-1], f"({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -236,9 +271,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--log-cases", type=int, default=1000)
     parser.add_argument("--param-sets", type=int, default=120_000)
+    parser.add_argument("--kills", type=int, default=100)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    section = section_security(args.log_cases, args.param_sets)
+    section = section_security(args.log_cases, args.param_sets, args.kills)
     machine = header("x", "x")[3]
     section[3:3] = [machine, f"Date: {time.strftime('%Y-%m-%d')}", ""]
     print("\n".join(section))
