@@ -114,6 +114,8 @@ class MavlinkConfig:
                             doc="signing on the GCS link (with a key): required refuses unsigned frames")
     accept_mavlink1: bool = setting(False, doc="accept MAVLink 1 frames (never on a link that requires signing)")
     udp_max_peers: int = setting(4, min=1, max=64, doc="udpin: at most this many verified peers get replies")
+    param_write: str = setting("any", choices=("any", "signed-only"),
+                               doc="signed-only: PARAM_SET must carry a valid signature (needs a key), on any link")
     status_rate_hz: float = setting(10.0, min=1.0, max=100.0, unit="Hz", doc="health/heartbeat timer rate")
 
 

@@ -59,6 +59,7 @@ class BridgeOptions:
     sonar_max_m: float = 7.65
     raw_imu_rate_hz: float = 0.0
     raw_gps: bool = False
+    param_write: str = "any"       # "signed-only": PARAM_SET must carry a verified signature
 
 
 def output_specs(options: BridgeOptions) -> list[ParamSpec]:
@@ -107,7 +108,8 @@ class Bridge:
         self.routes = RouteTable(*ids)
         self.params = ParamServer(*ids, list(param_schema()) + self._bridge_specs, self.param_value,
                                   self.apply_params, persist or (lambda values: None),
-                                  lambda severity, text: self.notify(severity, text, chatter=True))
+                                  lambda severity, text: self.notify(severity, text, chatter=True),
+                                  signed_only=options.param_write == "signed-only")
         self.commands = CommandServer(*ids, mavnav.__version__, self.set_message_interval, self.restart_filter,
                                       self._message_on_request)
         self.timesync = TimeSync()

@@ -44,12 +44,13 @@ class ParamServer:
 
     def __init__(self, system_id: int, component_id: int, specs: list[ParamSpec], get: Callable[[str], float],
                  apply: Callable[[dict[str, float]], None], persist: Callable[[dict[str, float]], None],
-                 notify: Callable[[int, str], None], pace_us: int = PACE_US) -> None:
+                 notify: Callable[[int, str], None], pace_us: int = PACE_US, signed_only: bool = False) -> None:
         self.system_id, self.component_id = system_id, component_id
         self.specs = list(specs)
         self._index = {s.name: i for i, s in enumerate(self.specs)}
         self._get, self._apply, self._persist, self._notify = get, apply, persist, notify
         self._pace_us = pace_us
+        self._signed_only = signed_only     # mavlink.param_write = "signed-only"
         self._queue: deque[int] = deque()
         self._next_us = 0
         self.accepted = 0
@@ -101,6 +102,10 @@ class ParamServer:
         spec = self.specs[index]
         value = msg.param_value
         old = self._get(name)
+        if self._signed_only and not msg.get_signed():     # set only by the codec, for a verified signature
+            self.refused += 1
+            self._notify(mavlink2.MAV_SEVERITY_WARNING, f"PARAM_SET {name} refused: not signed (param_write)")
+            return [self._value(index)]
         try:
             if msg.param_type != mavlink2.MAV_PARAM_TYPE_REAL32:
                 raise ParamError(f"{name}: type {msg.param_type}, not REAL32")
