@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 
@@ -13,14 +16,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True)
 
 
+@contextlib.contextmanager
+def _captured_stderr():
+    """What the readers write to fd 2 while importing (pymavlink's DataFlash reader prints a line per
+    damaged byte, from C), kept for one summary line instead of thousands on the terminal."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+", errors="replace") as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            capture.seek(0)
+            lines += capture.read().splitlines()
+
+
 def run(args: argparse.Namespace) -> int:
     from mavnav.logs.importers import import_log
 
     try:
-        result = import_log(args.log, args.output)
+        with _captured_stderr() as chatter:
+            result = import_log(args.log, args.output)
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    noise = chatter
+    if noise:
+        print(f"warning: {args.log}: {len(noise)} damaged records skipped by the reader (first: {noise[0]})",
+              file=sys.stderr)
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"{args.log} → {args.output}: " + ", ".join(f"{n} {k}" for k, n in sorted(result.counts.items())))
