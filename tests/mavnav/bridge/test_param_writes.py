@@ -52,7 +52,7 @@ def test_a_failed_save_keeps_the_old_value_says_why_and_flies_on(tmp_path, state
             answers, texts = set_and_collect(gcs, bridge, clock, 0.07)
         assert answers == [pytest.approx(0.05)]                            # the old value, answered
         assert bridge.ekf.params.sonar_sigma_m == pytest.approx(0.05)      # and still in the filter
-        assert any("EKF_SONAR_SIG not saved, kept old" in t for t in texts), texts
+        assert "EKF_SONAR_SIG not saved, kept old" in "".join(texts), texts        # (chunks joined)
         if failure == "full disk":
             assert (state_dir / "sitl-params.toml").read_bytes() == saved  # the file is still the old one
             assert not list(state_dir.glob(".*.tmp"))
