@@ -63,6 +63,8 @@ def build_codec(config: Config, persist: bool = True) -> Codec:
     ``mavlink.signing_timestamp_file`` in the state folder."""
     m = config.mavlink
     signer = None
+    if m.param_write == "signed-only" and not m.signing_key_file:
+        raise ConfigError(f"{config.source}: mavlink.param_write = \"signed-only\" needs mavlink.signing_key_file")
     if m.signing_key_file:
         key = load_signing_key(resolve_path(config, m.signing_key_file))
         state = Path(m.signing_timestamp_file) if persist else None
@@ -81,7 +83,7 @@ def bridge_options(config: Config) -> BridgeOptions:
     frame = messages.FRAMES[messages.PROFILE_FRAME[m.profile]]
     return BridgeOptions(m.system_id, m.component_id, frame, messages.ESTIMATOR_TYPES[m.estimator_type],
                          m.odometry_rate_hz, m.attitude_rate_hz, m.forward, config.sonar.min_range_m,
-                         config.sonar.max_range_m, m.raw_imu_rate_hz, m.raw_gps)
+                         config.sonar.max_range_m, m.raw_imu_rate_hz, m.raw_gps, m.param_write)
 
 
 def build_bridge(config: Config, clock: Clock, links: list, declination_fn=None, params_file: Path | None = None,

@@ -29,10 +29,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def check(path: Path) -> int:
+    from mavnav.bridge.app import build_bridge
+    from mavnav.bridge.signing import SigningError
+    from mavnav.config import params_path
+    from mavnav.drivers.clock import SteppedClock
+
     try:
         config = load_config(path)
         params = load_preset(preset_path(config), config.imu.sample_rate_hz)
-    except ConfigError as exc:
+        # the same objects `run` and `sitl` build: the parameter file and signing key are checked as they
+        # would be at start-up, with the same message (nothing is written)
+        build_bridge(config, SteppedClock(0), [], params_file=params_path(config), persist=False)
+    except (ConfigError, SigningError) as exc:
         print(f"error: {exc}")
         return 1
     print(f"# {path}: OK")

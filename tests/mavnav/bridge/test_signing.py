@@ -210,3 +210,25 @@ def test_keygen_writes_a_passphrase_file_mavproxy_can_use(tmp_path, capsys):
     assert main(["signing", "keygen", str(path)]) == 1                      # never overwrites a key
     assert main(["signing", "keygen", "--raw", str(tmp_path / "raw.key")]) == 0
     assert len(load_signing_key(tmp_path / "raw.key")) == 32 and (tmp_path / "raw.key").stat().st_size == 32
+
+
+def test_param_write_signed_only_refuses_unsigned_param_sets_on_a_link_that_accepts_them(tmp_path):
+    (tmp_path / "config").mkdir()
+    key = write_signing_key(tmp_path / "config" / "key", "pass phrase")
+    port = free_udp_port()
+    gcs = Peer(f"udpin:127.0.0.1:{port}")
+    link = UdpLink(parse_url(f"udpout:127.0.0.1:{port}"))
+    clock, _, bridge = make_bridge(tmp_path, [link], {'params_file = "sitl-params.toml"': KEY_LINE +
+                                                      '\nautopilot_sign = "accept"\nparam_write = "signed-only"'})
+    pump(bridge, clock, [gcs], 1.2)
+    gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)            # unsigned: the link lets it in
+    gcs.mav.param_request_read_send(1, 191, b"EKF_SONAR_SIG", -1)             # (reads stay open)
+    pump(bridge, clock, [gcs])
+    assert bridge.ekf.params.sonar_sigma_m == pytest.approx(0.01)
+    assert any(m.param_id == "EKF_SONAR_SIG" for m in gcs.of("PARAM_VALUE"))
+    gcs.conn.setup_signing(key, sign_outgoing=True)
+    gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
+    pump(bridge, clock, [gcs])
+    assert bridge.ekf.params.sonar_sigma_m == pytest.approx(0.05)
+    gcs.close()
+    link.close()
