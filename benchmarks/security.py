@@ -27,29 +27,18 @@ os.environ.setdefault("MAVNAV_STATE_DIR", tempfile.mkdtemp(prefix="mavnav-securi
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from report import header  # noqa: E402
 
-from mavnav.bridge.links import UdpLink, open_link, parse_url  # noqa: E402
+from mavnav.bridge.links import open_link  # noqa: E402
 from mavnav.bridge.signing import TIMESTAMP_MAX, SigningError, load_signing_key, write_signing_key  # noqa: E402
-from tests.mavnav.bridge.harness import Peer, drive, free_udp_port, gcs_bridge, make_bridge  # noqa: E402
+from tests.mavnav.bridge.harness import drive, free_udp_port, gcs_bridge, make_bridge  # noqa: E402
+from tests.mavnav.bridge.test_signing import raw_frame, two_links  # noqa: E402
 from tests.reliability.log_fuzz import fuzz_logs  # noqa: E402
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
-KEY_LINE = 'params_file = "sitl-params.toml"\nsigning_key_file = "key"'
 
 
 def tmp() -> Path:
     return Path(tempfile.mkdtemp())
-
-
-def two_links(d: Path):
-    (d / "config").mkdir(exist_ok=True)
-    key = write_signing_key(d / "config" / "key", "security benchmark")
-    ap_port, gcs_port = free_udp_port(), free_udp_port()
-    autopilot = Peer(f"udpin:127.0.0.1:{ap_port}", source_system=1, source_component=1)
-    gcs = Peer(f"udpin:127.0.0.1:{gcs_port}")
-    links = [UdpLink(parse_url(f"udpout:127.0.0.1:{ap_port}")), UdpLink(parse_url(f"udpout:127.0.0.1:{gcs_port}"))]
-    clock, _, bridge = make_bridge(d, links, {'params_file = "sitl-params.toml"': KEY_LINE})
-    return key, autopilot, gcs, clock, bridge
 
 
 def forged_frame(link_id: int) -> bytes:
@@ -85,10 +74,6 @@ def row_lockout() -> list[str]:
             f"{'not locked out' if pymavlink_ok else 'locked out after one frame'}) |"]
 
 
-def unknown_frame(msg_id: int, payload: bytes, crc: bytes = b"\x00\x00") -> bytes:
-    return bytes([0xFD, len(payload), 0, 0, 7, 255, 190]) + msg_id.to_bytes(3, "little") + payload + crc
-
-
 def row_bypass() -> list[str]:
     """Unsigned frames from the GCS link (signing required): how many reach the autopilot link."""
     key, autopilot, gcs, clock, bridge = two_links(tmp())
@@ -98,8 +83,8 @@ def row_bypass() -> list[str]:
     for k in range(300):
         hb = bytearray(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs.mav))
         hb[-1] ^= 0xFF
-        frames = (unknown_frame(11001, bytes([k % 256]) * 40),          # ArduPilot DEVICE_OP_WRITE
-                  unknown_frame(42424, b"\x02" * 10),
+        frames = (raw_frame(11001, bytes([k % 256]) * 40),          # ArduPilot DEVICE_OP_WRITE
+                  raw_frame(42424, b"\x02" * 10),
                   gcs.mav.param_set_encode(1, 1, b"ARMING_CHECK", 0.0, REAL32).pack(gcs.mav),
                   gcs.mav.command_long_encode(1, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0).pack(gcs.mav),
                   bytes(hb))                                            # allowed unsigned, broken CRC

@@ -16,6 +16,7 @@ import os
 import stat
 from pathlib import Path
 
+from mavnav.bridge.atomic_file import replace_file
 from mavnav.settings import ConfigError
 from mavnav.toml import tomllib
 
@@ -49,47 +50,6 @@ def load_values(path: str | Path) -> dict[str, float]:
 
 
 def save_values(path: str | Path, values: dict[str, float]) -> None:
-    path = Path(path)
-    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)   # the state folder, on first save
-    _refuse_unsafe_target(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     text = "# mavnav: parameters changed by PARAM_SET (the rest come from the config and its preset)\n" + "".join(
         f"{name} = {float(value)!r}\n" for name, value in sorted(values.items()))
-    fd = _create_exclusive(tmp)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
-
-
-def _refuse_unsafe_target(path: Path) -> None:
-    """A symlink or a non-regular file (FIFO, device) where the parameter file goes is refused."""
-    try:
-        mode = os.lstat(path).st_mode
-    except FileNotFoundError:
-        return
-    if stat.S_ISLNK(mode):
-        raise OSError(errno.ELOOP, f"{path} is a symlink: refusing to write through it")
-    if not stat.S_ISREG(mode):
-        raise OSError(errno.EINVAL, f"{path} is not a regular file: refusing to replace it")
-
-
-def _create_exclusive(tmp: Path) -> int:
-    """The temp file, created new (O_EXCL, O_NOFOLLOW): a planted file or symlink there is removed, never
-    written through."""
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
-    try:
-        return os.open(tmp, flags, 0o600)
-    except FileExistsError:
-        tmp.unlink()                 # removes a symlink itself, not its target
-        return os.open(tmp, flags, 0o600)
+    replace_file(path, text)

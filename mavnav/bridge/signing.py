@@ -32,6 +32,8 @@ from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
 
+from mavnav.bridge.atomic_file import replace_file
+
 SIGNING_EPOCH_US = 1_420_070_400_000_000   # 2015-01-01 00:00:00 UTC, the signing timestamp's origin
 KEY_BYTES = 32
 SIGNATURE_BYTES = 13                        # link id, 48-bit timestamp, 48-bit signature
@@ -129,24 +131,8 @@ def read_timestamp(path: Path | None) -> int:
 
 
 def write_timestamp(path: Path, value: int) -> None:
-    """Atomically replace the timestamp file (temp file, fsync, rename, fsync the folder)."""
-    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)   # the state folder, on first use
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o600)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(f"{value}\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+    """Atomically replace the timestamp file (:func:`mavnav.bridge.atomic_file.replace_file`)."""
+    replace_file(path, f"{value}\n")
 
 
 def signature(key: bytes, signed_part: bytes) -> bytes:

@@ -40,6 +40,16 @@ class _SocketPort:
         self.sock.close()
 
 
+def _receive(port: QueuedPort) -> bytes | None:
+    """What a connected stream holds now (b"" if nothing yet), None once the peer has hung up;
+    ``OSError`` (a reset) is the caller's."""
+    try:
+        data = port.read(65536)
+    except (BlockingIOError, InterruptedError):
+        return b""
+    return data or None
+
+
 def _queued_write(port: QueuedPort, data: bytes, stats: LinkStats) -> None:
     """Write one frame through the queue, booking what went and what was dropped."""
     before = port.stats.dropped_writes
@@ -140,13 +150,11 @@ class TcpLink:
         if not self._ready(now_us):
             return b""
         try:
-            data = self._port.read(65536)
-        except (BlockingIOError, InterruptedError):
-            return b""
+            data = _receive(self._port)
         except OSError as exc:
             self._drop(now_us, exc)
             return b""
-        if not data:
+        if data is None:
             self._drop(now_us, OSError(errno.ECONNRESET, "connection closed by peer"))
             return b""
         self.stats.bytes_in += len(data)
@@ -227,16 +235,13 @@ class TcpServerLink:
         if self._port is None:
             return b""
         try:
-            data = self._port.read(65536)
-        except (BlockingIOError, InterruptedError):
-            return b""
+            data = _receive(self._port)
         except OSError as exc:
             self.stats.errors += 1
             self.stats.last_error = str(exc)
-            self._close_client()
-            return b""
-        if not data:
-            self._close_client()          # the GCS hung up; wait for the next one
+            data = None
+        if data is None:
+            self._close_client()          # the GCS hung up (or the connection broke): wait for the next
             return b""
         self._heard_us = now_us
         self.stats.bytes_in += len(data)

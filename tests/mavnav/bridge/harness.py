@@ -198,3 +198,19 @@ def drive(bridge, clock: SteppedClock, seconds: float, peers=(), pump_every_s: f
                 peer.drain(0.0)
             next_pump += round(pump_every_s * 1e6)
         k += 1
+
+
+@contextlib.contextmanager
+def deadline(seconds: float, what: str):
+    """Fail (instead of hanging for minutes) if the block blocks: a guard, not a timing claim."""
+    import signal
+
+    def expired(*_):
+        raise AssertionError(f"{what}: still blocked after {seconds} s")
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)

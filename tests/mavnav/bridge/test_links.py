@@ -2,32 +2,16 @@
 
 import os
 import pty
-import signal
 import socket
 import time
 import tty
-from contextlib import contextmanager
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge.links import PEER_TIMEOUT_US, LinkError, UdpLink, open_link, parse_url
 from mavnav.drivers.queued_port import QueuedPort
-from tests.mavnav.bridge.harness import Peer, drive, free_udp_port, make_bridge
-
-
-@contextmanager
-def deadline(seconds: float, what: str):
-    """Fail (instead of hanging for minutes) if the block blocks: a guard, not a timing claim."""
-    def expired(*_):
-        raise AssertionError(f"{what}: still blocked after {seconds} s")
-    old = signal.signal(signal.SIGALRM, expired)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+from tests.mavnav.bridge.harness import Peer, deadline, drive, free_udp_port, make_bridge
 
 
 def undrained_pty():

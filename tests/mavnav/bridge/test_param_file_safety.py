@@ -2,30 +2,15 @@
 be used stops start-up with one clear error, the same one `mavnav config check` gives."""
 
 import os
-import signal
-from contextlib import contextmanager
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge.param_store import load_values, save_values
 from mavnav.cli import main
-from tests.mavnav.bridge.harness import config_copy, drive, gcs_bridge
+from tests.mavnav.bridge.harness import config_copy, deadline, drive, gcs_bridge
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
-
-
-@contextmanager
-def deadline(seconds: float, what: str):
-    def expired(*_):
-        raise AssertionError(f"{what}: still blocked after {seconds} s")
-    old = signal.signal(signal.SIGALRM, expired)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def test_a_planted_symlink_is_never_written_through(tmp_path, state_dir):
