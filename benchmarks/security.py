@@ -126,8 +126,9 @@ def row_amplification() -> list[str]:
     sock.close()
     link.close()
     return [f"| `udpin`: an address that never sent a valid frame sends junk, lone magic bytes and cut frames "
-            f"for 10 s | **bytes out / bytes in = {received}/{sent} = {received / sent:.2f}** (was ≈ 100 KB "
-            f"for one byte); {link.stats.refused_datagrams} datagrams refused |"]
+            f"for 10 s | **bytes out / bytes in = {received}/{sent} = {received / sent:.2f}** "
+            f"(issue 17 measured ≈ 100 KB back for one byte before); {link.stats.refused_datagrams} datagrams "
+            f"refused |"]
 
 
 def row_memory(param_sets: int) -> list[str]:
