@@ -5,7 +5,8 @@ bytes provoke: ``struct.error``, ``IndexError``, ``TypeError`` from a missing fi
 32-bit time field packed from a garbage stamp... :func:`log_reader` wraps a reader's entry point so
 that all of these leave it as one :class:`LogReadError` saying which file and what broke. Our own
 refusals (:class:`mavnav.settings.ConfigError`, e.g. an output that is the input, and a bad
-``--set`` value's ``ParamError``) pass unchanged.
+``--set`` value's ``ParamError``) pass unchanged, and so does a missing optional dependency
+(``ImportError``: the CLI names the extra to install).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ def log_reader(arg: str) -> Callable:
         def reader(*args, **kwargs):
             try:
                 return func(*args, **kwargs)
-            except (ConfigError, ParamError, LogReadError, KeyboardInterrupt, MemoryError):
+            except (ConfigError, ParamError, LogReadError, ImportError, KeyboardInterrupt, MemoryError):
                 raise
             except OSError as exc:
                 raise LogReadError(f"{_path(signature, arg, args, kwargs)}: {exc.strerror or exc}") from exc
