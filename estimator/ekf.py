@@ -43,6 +43,12 @@ QUAT_NORM_TOLERANCE = 0.1
 DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe as defaults
 
 
+def _real(value) -> float:
+    """A measurement as a float; NaN (refused as non-finite) for anything that is not a real number,
+    e.g. the complex height of a negative pressure."""
+    return float(value) if isinstance(value, (int, float, np.floating, np.integer)) else math.nan
+
+
 class Ekf:
     """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states)."""
 
@@ -211,7 +217,7 @@ class Ekf:
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
-        z = float(range_m)
+        z = _real(range_m)
         if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, 1, "out of range")
         return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic,
@@ -219,7 +225,7 @@ class Ekf:
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
-        return self._fuse_scalar("baro", baro_height, float(height_m), t_us, self._frozen_kinematic)
+        return self._fuse_scalar("baro", baro_height, _real(height_m), t_us, self._frozen_kinematic)
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """Tilt-compensate the field with the current roll/pitch and fuse the heading.
@@ -237,7 +243,7 @@ class Ekf:
 
     def fuse_yaw(self, yaw_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
-        return self._fuse_scalar("mag", mag_yaw, float(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
+        return self._fuse_scalar("mag", mag_yaw, _real(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
 
     def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
         """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""

@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mavnav import sample_checks
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.alignment import align
 from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
@@ -79,6 +80,7 @@ from mavnav.state_history import StateHistory
 
 SONAR_FRESH_US = 500_000
 MOVING_START_M_S = 1.0       # model bias: a start faster than this takes its velocity from the GPS
+PENDING_LIMIT = 64           # fixes / ranges kept for the next IMU sample or the alignment
 SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
 SONAR_GATE_TIMEOUT_US = 1_000_000   # refused this long in a row: the height is reset to the sonar
 BARO_OFFSET_GAIN = 0.05      # per baro reading at 10 Hz: the offset follows the estimate in ≈ 2 s
@@ -213,10 +215,11 @@ class Pipeline:
     # -- inputs ----------------------------------------------------------------------------------
     def on_gps(self, fix: GpsFix) -> None:
         self.stats.gps += 1
-        if not math.isfinite(fix.lat_deg + fix.lon_deg + fix.alt_msl_m + fix.geoid_sep_m):
+        if sample_checks.gps_problem(fix):
             self.stats.rejected_inputs += 1      # a broken fix must not become the origin
             return
         self._gps.append(fix)
+        del self._gps[:-PENDING_LIMIT]           # bounded while no IMU sample drains it (a dead IMU)
 
     def on_range(self, sample: RangeSample) -> bool:
         """Take a sonar reading; True if it is a usable distance (not no-echo, invalid or stuck)."""
@@ -256,10 +259,14 @@ class Pipeline:
         # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
         self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
         self._sonar.append(sample)
+        del self._sonar[:-PENDING_LIMIT]           # bounded while no IMU sample drains it (a dead IMU)
         return True
 
     def on_imu(self, sample: ImuSample) -> None:
         self.stats.imu += 1
+        if not sample_checks.motion_ok(sample):
+            self.stats.rejected_inputs += 1      # non-finite or impossible: never integrated
+            return
         previous, self._last_imu = self._last_imu, sample
         if not self.ekf.initialized:
             self._try_start(sample)
@@ -327,8 +334,7 @@ class Pipeline:
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
-        if not math.isfinite(sum(sample.gyro_rad_s) + sum(sample.accel_m_s2) + sum(sample.mag_gauss)
-                             + sample.pressure_pa):
+        if not sample_checks.mag_ok(sample.mag_gauss):
             self.stats.rejected_inputs += 1      # NaN/inf must not enter the alignment average
             return
         self._align.append(sample)
@@ -384,7 +390,7 @@ class Pipeline:
             sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, vel_m_s=max(0.5, p.gps_vel_sigma_m_s),
                                    roll_pitch_rad=0.1)
         self.ekf.initialize(pos, vel, q, sigmas)
-        self._ref_pressure_pa = pressure if pressure > 0 else None
+        self._ref_pressure_pa = pressure if sample_checks.pressure_ok(pressure) else None   # else: no baro
         self._start_height_m = -float(pos[2])
         self._gps.clear()
         self._sonar.clear()
@@ -438,15 +444,21 @@ class Pipeline:
         t = sample.t_us
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
-            mag = np.array(sample.mag_gauss)
-            scale = 1.0
-            if ekf.layout.has_bias and self._mag_ref is not None:   # model bias: de-weight a disturbed field
-                scale = mag_yaw.disturbance_scale(*mag_yaw.field_magnitude_and_inclination(mag, ekf.x[6:10]),
-                                                  *self._mag_ref)
-            self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
+            if sample_checks.mag_ok(sample.mag_gauss):
+                mag = np.array(sample.mag_gauss)
+                scale = 1.0
+                if ekf.layout.has_bias and self._mag_ref is not None:   # model bias: de-weight a disturbed field
+                    scale = mag_yaw.disturbance_scale(*mag_yaw.field_magnitude_and_inclination(mag, ekf.x[6:10]),
+                                                      *self._mag_ref)
+                self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
+            else:
+                self.stats.rejected_inputs += 1
         if t >= self._next_baro_us and self._ref_pressure_pa and sample.pressure_pa > 0:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
-            self._on_baro(sample.pressure_pa, t)
+            if sample_checks.pressure_ok(sample.pressure_pa):
+                self._on_baro(sample.pressure_pa, t)
+            else:
+                self.stats.rejected_inputs += 1  # a negative pressure has no ISA height (a complex one)
 
     def _on_baro(self, pressure_pa: float, t: int) -> None:
         """Baro height: the stuck-sonar witness always; fused (model bias) above the sonar's range."""

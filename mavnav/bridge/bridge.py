@@ -28,6 +28,7 @@ from mavnav.bridge.codec import Codec
 from mavnav.bridge.commands import CommandServer, ftp_nak
 from mavnav.bridge.health import GateNotices, Health
 from mavnav.bridge.origin import OriginSender, origin_fields
+from mavnav.bridge.param_guard import ParamGuard
 from mavnav.bridge.param_protocol import ParamServer
 from mavnav.bridge.routing import RouteTable, frame_source
 from mavnav.bridge.statustext import StatusTexts
@@ -58,6 +59,7 @@ class BridgeOptions:
     sonar_max_m: float = 7.65
     raw_imu_rate_hz: float = 0.0
     raw_gps: bool = False
+    param_write: str = "any"       # "signed-only": PARAM_SET must carry a verified signature
 
 
 def output_specs(options: BridgeOptions) -> list[ParamSpec]:
@@ -91,6 +93,7 @@ class Bridge:
         self.clock = clock
         self.options = options
         self.links = list(links)
+        codec.attach(self.links)       # signing policy, link ids, udpin peer validation
         self.stats = BridgeStats()
         self.texts = StatusTexts()
         self.health = Health(self.notify)
@@ -104,7 +107,9 @@ class Bridge:
         ids = (options.system_id, options.component_id)
         self.routes = RouteTable(*ids)
         self.params = ParamServer(*ids, list(param_schema()) + self._bridge_specs, self.param_value,
-                                  self.apply_params, persist or (lambda values: None), self.notify)
+                                  self.apply_params, persist or (lambda values: None),
+                                  lambda severity, text: self.notify(severity, text, chatter=True),
+                                  signed_only=options.param_write == "signed-only")
         self.commands = CommandServer(*ids, mavnav.__version__, self.set_message_interval, self.restart_filter,
                                       self._message_on_request)
         self.timesync = TimeSync()
@@ -120,6 +125,9 @@ class Bridge:
             "FILE_TRANSFER_PROTOCOL": (self._on_ftp, True),
             "TIMESYNC": (self._on_timesync, False),
         }
+        self.guard = ParamGuard()
+        self._rolling_back = False
+        self._persist = persist or (lambda values: None)
         self.sinks: list = []          # callables(bytes) that see every frame we send (recorder)
         self.recorders: list = []      # objects with imu(sample) / gps(fix) / range(sample), fed raw samples
 
@@ -131,7 +139,14 @@ class Bridge:
         return get_value(self.ekf.params, next(s for s in param_schema() if s.name == name))
 
     def apply_params(self, changes: dict[str, float]) -> None:
-        """Validate everything first, then swap: all of ``changes`` or none."""
+        """Validate everything first, then swap: all of ``changes`` or none. A change to the running
+        filter goes on probation (:mod:`mavnav.bridge.param_guard`)."""
+        before = self.params.values() if self.ekf.initialized and not self._rolling_back else None
+        self._swap_params(changes)
+        if before is not None:
+            self.guard.before_change(before, self.clock.now_us(), self.ekf.reset_counter)
+
+    def _swap_params(self, changes: dict[str, float]) -> None:
         bridge = {s.name: s for s in self._bridge_specs}
         ekf_changes = {k: v for k, v in changes.items() if k not in bridge}
         new_rates = dict(self.rates)
@@ -278,7 +293,7 @@ class Bridge:
             if self.options.forward and route.forward_to:
                 raw = bytes(msg.get_msgbuf())
                 for other in route.forward_to:
-                    other.write(raw, now)
+                    other.write(self.codec.for_link(other.name, raw), now)
                 self.stats.forwarded += len(route.forward_to)
             if route.local:
                 self._safely("autopilot", self.autopilot.on_message, msg, now)
@@ -329,6 +344,9 @@ class Bridge:
             self.send(self._sys_status(now))
         for msg in self.texts.due(now):
             self.send(msg)
+        rollback = self.guard.check(now, self.ekf.reset_counter)
+        if rollback is not None:
+            self._roll_back(*rollback)
         autopilot_link = self.routes.first_link.get((self.options.system_id, self.autopilot.component_id))
         if autopilot_link is not None and self.autopilot.alive(now):
             request = self.timesync.request(now, self.options.system_id, self.autopilot.component_id)
@@ -354,16 +372,34 @@ class Bridge:
         drops = sum(getattr(link.stats, "drops", 0) for link in self.links)
         return messages.sys_status(present, enabled, healthy, self.stats.bad_frames, drops)
 
-    def notify(self, severity: int, text: str) -> None:
-        """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks)."""
-        self.texts.notify(severity, text, self.clock.now_us())
+    def _roll_back(self, good: dict[str, float], resets: int) -> None:
+        """Back to the last good parameters: applied, persisted, broadcast, reported."""
+        changed = [name for name, value in good.items() if self.param_value(name) != value]
+        self._rolling_back = True
+        try:
+            self.apply_params(good)
+        finally:
+            self._rolling_back = False
+        self.notify(mavlink2.MAV_SEVERITY_CRITICAL, f"params rolled back: {resets} EKF resets after change")
+        try:
+            self._persist(self.params.values())
+        except OSError as exc:
+            self.notify(mavlink2.MAV_SEVERITY_WARNING, f"params rollback not saved: {exc.strerror or exc}")
+        names = [s.name for s in self.params.specs]
+        for name in changed:
+            self.send(messages.param_value(name, self.param_value(name), len(names), names.index(name)))
+
+    def notify(self, severity: int, text: str, chatter: bool = False) -> None:
+        """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks). ``chatter``:
+        a refusal (bad PARAM_SET...), sent only when no sensor or filter text is waiting."""
+        self.texts.notify(severity, text, self.clock.now_us(), chatter)
 
     # -- MAVLink out --------------------------------------------------------------------------------
     def send(self, msg, links: list | None = None) -> None:
         data = self.codec.encode(msg)
         now = self.clock.now_us()
         for link in self.links if links is None else links:
-            link.write(data, now)
+            link.write(self.codec.for_link(link.name, data), now)
         kind = msg.get_type()
         self.stats.sent[kind] = self.stats.sent.get(kind, 0) + 1
         for sink in self.sinks:

@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from mavnav.logs.read_errors import log_reader
+from mavnav.logs.same_file import refuse_overwriting_inputs
 from mavnav.logs.tlog import TlogWriter
 
 FRESH_IMU, FRESH_MAG, FRESH_BARO, FRESH_TEMP = 0x003F, 0x01C0, 0x0200, 0x1000
@@ -156,11 +158,14 @@ def median_rate_hz(t_us) -> float | None:
     return 1e6 / dt if dt > 0 else None
 
 
+@log_reader("src")
 def import_log(src: Path, dst: Path) -> ImportResult:
     """Import ``src`` (ULog, DataFlash .bin or NMEA capture) into the tlog ``dst``; ValueError on a bad file."""
     from mavnav.logs.dataflash_import import import_dataflash
     from mavnav.logs.nmea_import import import_nmea, looks_like_nmea  # it imports ImportResult from here
     from mavnav.logs.ulog_import import import_ulog
+
+    refuse_overwriting_inputs(dst, src)              # before anything is opened for writing
 
     if looks_like_nmea(src):
         return import_nmea(src, dst)

@@ -22,7 +22,9 @@ from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.clock import SteppedClock
 from mavnav.drivers.orientation import rotate, rotation_matrix, transpose
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.logs.read_errors import log_reader
 from mavnav.logs.recorder import RAW_RANGE_ID
+from mavnav.logs.same_file import refuse_overwriting_inputs
 from mavnav.logs.tlog import TlogWriter, read_sensors
 
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
@@ -107,6 +109,7 @@ class ReplayResult:
     imu_rate_hz: float = 0.0    # the IMU rate the estimator ran at (the log's own, for an imported log)
 
 
+@log_reader("src")
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
            changes: dict[str, float] | None = None, params_file: Path | None = None, on_status=None):
     """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.
@@ -116,6 +119,7 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     inputs, the config and ``changes``: the live parameter file of ``mavnav run``/``sitl`` is never read.
     ``on_status`` is called with every fusion's status record (after the bridge has seen it).
     """
+    refuse_overwriting_inputs(dst, src, params_file)
     clock = SteppedClock(0)
     rate = imu_rate_hz(src)
     if rate is not None and abs(rate - config.imu.sample_rate_hz) > 0.05 * config.imu.sample_rate_hz:
