@@ -65,6 +65,7 @@ class Ekf:
         self.P = np.eye(n)
         self.initialized = False
         self.reset_counter = 0
+        self.failure_resets = 0      # divergence and GPS gate-timeout resets, not a sonar height re-admission
         self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0}
         self.last_reset_reason = ""
         self._gyro = [0.0, 0.0, 0.0]
@@ -382,6 +383,7 @@ class Ekf:
         self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
         self.reset_counter += 1
+        self.failure_resets += 1
         self.last_reset_reason = reason
         self.last_reset = ResetRecord(t_us, reason, jump_p, jump_v)
 
@@ -392,6 +394,7 @@ class Ekf:
                                               self._sigmas.vel_m_s)
         self.x, self.P = x, P
         self.reset_counter += 1
+        self.failure_resets += 1
         self.last_reset_reason = (f"GPS gate timeout: position reset to consistent GPS fixes by {jump_p:.1f} m, "
                                   f"velocity by {jump_v:.1f} m/s")
         self.last_reset = ResetRecord(t_us, self.last_reset_reason, jump_p, jump_v)

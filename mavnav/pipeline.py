@@ -453,7 +453,7 @@ class Pipeline:
                 self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
             else:
                 self.stats.rejected_inputs += 1
-        if t >= self._next_baro_us and self._ref_pressure_pa and sample.pressure_pa > 0:
+        if t >= self._next_baro_us and self._ref_pressure_pa:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
             if sample_checks.pressure_ok(sample.pressure_pa):
                 self._on_baro(sample.pressure_pa, t)

@@ -144,7 +144,7 @@ class Bridge:
         before = self.params.values() if self.ekf.initialized and not self._rolling_back else None
         self._swap_params(changes)
         if before is not None:
-            self.guard.before_change(before, self.clock.now_us(), self.ekf.reset_counter)
+            self.guard.before_change(before, self.clock.now_us(), self.ekf.failure_resets)
 
     def _swap_params(self, changes: dict[str, float]) -> None:
         bridge = {s.name: s for s in self._bridge_specs}
@@ -344,7 +344,7 @@ class Bridge:
             self.send(self._sys_status(now))
         for msg in self.texts.due(now):
             self.send(msg)
-        rollback = self.guard.check(now, self.ekf.reset_counter)
+        rollback = self.guard.check(now, self.ekf.failure_resets)
         if rollback is not None:
             self._roll_back(*rollback)
         autopilot_link = self.routes.first_link.get((self.options.system_id, self.autopilot.component_id))

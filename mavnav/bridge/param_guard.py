@@ -2,9 +2,11 @@
 
 Every value inside its bounds is accepted by PARAM_SET, but combinations can still wreck the
 filter (all σ at their minima: a reset every few hundred milliseconds). So each accepted change
-opens a probation window of ``probation_us``; further changes extend it. If the filter resets
-``resets`` times inside the window, every parameter goes back to the last good set (the values
-before the window opened), which is persisted, broadcast and reported. A window that passes
+opens a probation window of ``probation_us``; further changes extend it. If the filter fails
+``resets`` times inside the window (divergence or GPS gate-timeout resets, ``Ekf.failure_resets``;
+a sonar height re-admission is a measurement event, not a failure), every parameter goes back to
+the last good set (the values before the window opened), which is persisted, broadcast and
+reported. A window that passes
 without that makes the current values the good set. Parameters written from the parameter file
 at start-up are not on probation (there is no running filter to judge them by).
 """

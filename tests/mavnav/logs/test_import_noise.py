@@ -10,4 +10,7 @@ def test_damaged_dataflash_import_summarises_the_readers_complaints(shared_data,
     src.write_bytes(data)
     assert main(["import", str(src), "-o", str(tmp_path / "out.tlog")]) == 0
     err = capfd.readouterr().err.splitlines()
-    assert len(err) == 1 and err[0].startswith(f"warning: {src}: ") and "damaged records skipped" in err[0]
+    damage = [line for line in err if "damaged records skipped" in line]
+    assert len(damage) == 1 and damage[0].startswith(f"warning: {src}: ")
+    # besides it only the importer's notes (the log's INS offsets, orientation): not a line per damaged record
+    assert len(err) <= 3 and all("damaged" not in line for line in err if line not in damage), err
