@@ -405,6 +405,9 @@ class Ekf:
 
         For a height source that must win over the estimate (the sonar re-admitted after the
         barometer held the height); ``reset_counter`` increments so the autopilot sees the jump.
+        The down velocity's variance is re-opened to at least its initial σ: whatever drove the
+        height away is most likely a vertical velocity error the filter was sure of, and left so
+        the next readings could not correct it and the same reset would repeat.
         """
         x, P = self.x.copy(), self.P.copy()
         jump_m = abs(pos_down_m - float(x[2]))
@@ -412,6 +415,7 @@ class Ekf:
         P[2, :] = 0.0
         P[:, 2] = 0.0
         P[2, 2] = sigma_m ** 2
+        P[5, 5] = max(P[5, 5], self._sigmas.vel_m_s ** 2)      # diagonal only: P stays positive definite
         self.x, self.P = x, P
         self.reset_counter += 1
         self.last_reset_reason = reason

@@ -28,15 +28,15 @@ from mavnav.bridge.codec import Codec
 from mavnav.bridge.commands import CommandServer, ftp_nak
 from mavnav.bridge.health import GateNotices, Health
 from mavnav.bridge.origin import OriginSender, origin_fields
-from mavnav.bridge.param_guard import ParamGuard
 from mavnav.bridge.param_protocol import ParamServer
+from mavnav.bridge.param_rollback import ParamProbation
 from mavnav.bridge.routing import RouteTable, frame_source
 from mavnav.bridge.statustext import StatusTexts
 from mavnav.bridge.timesync import TimeSync
 from mavnav.drivers.clock import Clock
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.ekf import Ekf
-from mavnav.estimator.params import ParamError, ParamSpec, get_value, param_schema
+from mavnav.estimator.params import ParamError, ParamSpec, get_value, param_schema, with_changes
 from mavnav.pipeline import Pipeline
 
 HEARTBEAT_PERIOD_US = 1_000_000
@@ -125,11 +125,12 @@ class Bridge:
             "FILE_TRANSFER_PROTOCOL": (self._on_ftp, True),
             "TIMESYNC": (self._on_timesync, False),
         }
-        self.guard = ParamGuard()
-        self._rolling_back = False
         self._persist = persist or (lambda values: None)
         self.sinks: list = []          # callables(bytes) that see every frame we send (recorder)
-        self.recorders: list = []      # objects with imu(sample) / gps(fix) / range(sample), fed raw samples
+        self.probation = ParamProbation(self)
+        self.guard = self.probation.guard
+        # objects with imu(sample) / gps(fix) / range(sample), fed raw samples (recorder, probation)
+        self.recorders: list = [self.probation]
 
     # -- parameters and commands -------------------------------------------------------------------
     def param_value(self, name: str) -> float:
@@ -140,13 +141,19 @@ class Bridge:
 
     def apply_params(self, changes: dict[str, float]) -> None:
         """Validate everything first, then swap: all of ``changes`` or none. A change to the running
-        filter goes on probation (:mod:`mavnav.bridge.param_guard`)."""
-        before = self.params.values() if self.ekf.initialized and not self._rolling_back else None
-        self._swap_params(changes)
-        if before is not None:
-            self.guard.before_change(before, self.clock.now_us(), self.ekf.failure_resets)
+        filter goes on probation (:mod:`mavnav.bridge.param_rollback`)."""
+        new_rates, ekf_changes = self._checked(changes)      # raises before anything changed
+        self.probation.before_change()
+        if ekf_changes:
+            self.ekf.set_params(ekf_changes)
+        self.rates = new_rates
 
-    def _swap_params(self, changes: dict[str, float]) -> None:
+    def persist_params(self) -> None:
+        """Save every current value (raises OSError as the configured saver does)."""
+        self._persist(self.params.values())
+
+    def _checked(self, changes: dict[str, float]) -> tuple[dict[str, float], dict[str, float]]:
+        """``(the new output rates, the filter's changes)``; ParamError if any one value is refused."""
         bridge = {s.name: s for s in self._bridge_specs}
         ekf_changes = {k: v for k, v in changes.items() if k not in bridge}
         new_rates = dict(self.rates)
@@ -156,9 +163,8 @@ class Bridge:
                 if not spec.min <= value <= spec.max:
                     raise ParamError(f"{name}={value:g} outside [{spec.min:g},{spec.max:g}] {spec.unit}")
                 new_rates[spec.field] = float(value)
-        if ekf_changes:
-            self.ekf.set_params(ekf_changes)     # raises before anything changed
-        self.rates = new_rates
+        with_changes(self.ekf.params, ekf_changes)
+        return new_rates, ekf_changes
 
     def set_message_interval(self, message_id: int, interval_us: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL for one of :data:`STREAMS`: −1 off, 0 the configured rate."""
@@ -186,11 +192,16 @@ class Bridge:
         old = self.ekf
         ekf = Ekf(old.options, old.params)
         ekf.reset_counter = old.reset_counter + 1
+        ekf.failure_resets = old.failure_resets           # the parameter guard's count goes on
         ekf.last_reset_reason = "restarted by command"
-        self.pipeline = Pipeline(ekf, self.pipeline.options, self.on_fusion)
-        self.ekf = ekf
+        self.replace_pipeline(Pipeline(ekf, self.pipeline.options, self.pipeline.on_status))
         self.origin = OriginSender(self.autopilot, self.notify)      # the new origin goes to the autopilot
         self._next.update(odometry=0, attitude=0)
+
+    def replace_pipeline(self, pipeline: Pipeline) -> None:
+        """Run on ``pipeline`` (and its filter) from now on."""
+        self.probation.forget()
+        self.pipeline, self.ekf = pipeline, pipeline.ekf
 
     def _message_on_request(self, message_id: int):
         now = self.clock.now_us()
@@ -344,9 +355,7 @@ class Bridge:
             self.send(self._sys_status(now))
         for msg in self.texts.due(now):
             self.send(msg)
-        rollback = self.guard.check(now, self.ekf.failure_resets)
-        if rollback is not None:
-            self._roll_back(*rollback)
+        self.probation.check(now)
         autopilot_link = self.routes.first_link.get((self.options.system_id, self.autopilot.component_id))
         if autopilot_link is not None and self.autopilot.alive(now):
             request = self.timesync.request(now, self.options.system_id, self.autopilot.component_id)
@@ -371,23 +380,6 @@ class Bridge:
         present, enabled, healthy = self.health.sys_status_bits(self.ekf, self.pipeline.stats.statuses, now_us)
         drops = sum(getattr(link.stats, "drops", 0) for link in self.links)
         return messages.sys_status(present, enabled, healthy, self.stats.bad_frames, drops)
-
-    def _roll_back(self, good: dict[str, float], resets: int) -> None:
-        """Back to the last good parameters: applied, persisted, broadcast, reported."""
-        changed = [name for name, value in good.items() if self.param_value(name) != value]
-        self._rolling_back = True
-        try:
-            self.apply_params(good)
-        finally:
-            self._rolling_back = False
-        self.notify(mavlink2.MAV_SEVERITY_CRITICAL, f"params rolled back: {resets} EKF resets after change")
-        try:
-            self._persist(self.params.values())
-        except OSError as exc:
-            self.notify(mavlink2.MAV_SEVERITY_WARNING, f"params rollback not saved: {exc.strerror or exc}")
-        names = [s.name for s in self.params.specs]
-        for name in changed:
-            self.send(messages.param_value(name, self.param_value(name), len(names), names.index(name)))
 
     def notify(self, severity: int, text: str, chatter: bool = False) -> None:
         """Queue a STATUSTEXT (see ``statustext.py``: prefix, rate limit, repeats, chunks). ``chatter``:

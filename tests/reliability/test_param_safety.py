@@ -1,9 +1,11 @@
 """A parameter set that wrecks the filter (every σ at its minimum, all inside their bounds) is
 rolled back to the last good set within seconds, reported, and the filter recovers."""
 
+import numpy as np
 import pytest
 
 from mavnav.estimator.params import param_schema
+from mavnav.estimator.quaternion import euler_from_quat
 from tests.reliability.faults import run_with_faults
 
 
@@ -22,7 +24,10 @@ def wrecked(tmp_path_factory):
         sim.autopilot.send_param_set("EKF_SONAR_SIG", 0.05)
 
     def probe(sim):
-        probes.append((sim.clock.now_us(), sim.bridge.ekf.reset_counter))
+        ekf, truth = sim.bridge.ekf, sim.world.truth()
+        err_d, err_vd = ekf.x[2] - truth.pos_ned[2], ekf.x[5] - truth.vel_ned[2]
+        tilt = np.degrees(np.max(np.abs(ekf.euler[:2] - euler_from_quat(truth.quat)[:2])))
+        probes.append((sim.clock.now_us(), ekf.reset_counter, abs(err_d), abs(err_vd), tilt))
 
     acts = [(4.0, at_minima), (12.0, good_change)] + [(4.0 + 0.5 * k, probe) for k in range(1, 32)]
     return specs, probes, run_with_faults(tmp_path_factory.mktemp("wreck"), "box", 20.0, acts)
@@ -39,11 +44,17 @@ def test_a_set_that_makes_the_filter_reset_is_rolled_back_and_a_good_one_kept(wr
     assert all(values[s.name] == pytest.approx(before[s.name]) for s in specs if s.name != "EKF_SONAR_SIG")
 
 
-@pytest.mark.xfail(strict=True, reason="not done: after the rollback the state keeps what the wreck left (a "
-                   "vertical velocity / accelerometer-bias error), and the sonar re-admission resets the height "
-                   "every ~1.2 s without correcting it (16 resets in 20 s, 'height reset to sonar'); the rollback "
-                   "should also restore the state's trust, or reset_down correct the vertical velocity")
 def test_the_filter_recovers_after_the_rollback(wrecked):
-    _, probes, _ = wrecked
-    resets = [n for t, n in probes[1:]]
-    assert resets[-1] - resets[len(resets) // 2] <= 1                      # it recovered: no more resets
+    """After the rollback the filter is the one the good set gives (replayed from the copy taken at the
+    change): no more resets, the height, vertical velocity and tilt as good as before the wreck, and
+    the jump announced to the autopilot by ODOMETRY's reset_counter."""
+    _, probes, r = wrecked
+    later = probes[1:][len(probes[1:]) // 2:]                   # 12 s on: the rollback came at ≈ 7.5 s
+    resets = [p[1] for p in later]
+    assert resets[-1] - resets[0] <= 1                          # it recovered: no more resets
+    assert max(p[2] for p in later) < 0.1                       # m, down (the wreck left it metres off)
+    assert max(p[3] for p in later) < 0.1                       # m/s, vertical velocity (was −6 m/s)
+    assert max(p[4] for p in later) < 2.0                       # deg, roll/pitch (was 20° off)
+    assert r.sim.bridge.probation.restored == 1
+    assert r.odometry[-1].reset_counter == r.sim.bridge.ekf.reset_counter % 256
+    assert any("state replayed" in t for t in r.texts)
