@@ -2,8 +2,6 @@
 the error that made the height wrong is corrected by the next readings, so the same reset does not
 repeat (after a parameter wreck it did, every ~1.2 s)."""
 
-import numpy as np
-
 from mavnav.estimator.ekf import Ekf, EkfOptions
 from tests.estimator.helpers import DT, REST_ACCEL, assert_spd
 
