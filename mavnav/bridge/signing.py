@@ -8,11 +8,17 @@ What pymavlink gets wrong and this module does instead (https://mavlink.io/en/gu
 - Its outgoing timestamp starts at the wall clock and then only counts frames, so it falls
   behind real time (a receiver that starts later refuses everything). Here every outgoing frame
   gets ``max(previous + 1, wall time)``, in 10 µs units since 2015-01-01 UTC.
-- Nothing is persisted. Here the timestamp is written to a state file one minute *ahead* of
-  what we send (the spec's rule for systems without a real-time clock, such as the Odroid-XU4
-  whose wall clock starts before 2015): after a restart or kill -9 we start at
-  ``max(wall time, persisted)``, which is above every timestamp sent before, and the file never
-  goes down.
+- Nothing is persisted. Here a window of timestamps is reserved on disk: the state file holds
+  a value one minute (of timestamps) *ahead* of what we send (the spec's rule for systems
+  without a real-time clock, such as the Odroid-XU4 whose wall clock starts before 2015), so
+  after a restart or kill -9 we start at ``max(wall time, persisted)``, which is above every
+  timestamp sent before, and the file never goes down. The window is renewed when half of it
+  is used, by a writer thread (:class:`TimestampReserve`): the atomic replace with its two
+  fsyncs never runs on the thread that signs frames (the loop), and it has 30 s of timestamps
+  to land. Only the first reservation, at start-up before anything is sent, is written inline.
+  If the disk refuses (full, read-only) we go on signing, retrying every second, and count the
+  frames signed beyond the reserved window (``Signer.beyond_reserve``): after a restart those
+  few could be refused by a receiver as replays, which is better than going silent.
 
 The key file (one format, read by :func:`load_signing_key`, written by
 :func:`write_signing_key` and ``mavnav signing keygen``): a file of exactly 32 bytes that is not
@@ -28,6 +34,7 @@ import hashlib
 import hmac
 import os
 import stat
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -40,6 +47,8 @@ SIGNATURE_BYTES = 13                        # link id, 48-bit timestamp, 48-bit 
 TIMESTAMP_MAX = 2**48 - 1
 NEW_STREAM_WINDOW = 6_000_000               # a new stream may be up to 1 min behind us (10 µs units)
 PERSIST_AHEAD = 6_000_000                   # the state file runs 1 min ahead of what we send
+RENEW_LEFT = PERSIST_AHEAD // 2             # renew the reservation when 30 s of it are left
+RETRY_S = 1.0                               # a failed reservation is tried again after this
 MAX_STREAMS = 256                           # (link id, system, component) triples remembered
 
 
@@ -135,6 +144,73 @@ def write_timestamp(path: Path, value: int) -> None:
     replace_file(path, f"{value}\n")
 
 
+class TimestampReserve:
+    """The reserved timestamp window on disk; :meth:`request` hands a new end to a writer thread.
+
+    ``durable`` is the largest value known to be on disk (fsynced and renamed). The thread is
+    started on the first request and is a daemon: a kill at any moment leaves the old file or
+    the new one (:func:`mavnav.bridge.atomic_file.replace_file`).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._path = path
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._wanted = 0
+        self._thread: threading.Thread | None = None
+        self.durable = 0
+        self.errors = 0
+        self.last_error = ""
+
+    def write_now(self, value: int) -> None:
+        """Reserve up to ``value`` on this thread (start-up only); on failure, leave it to the thread."""
+        try:
+            write_timestamp(self._path, value)
+            self.durable = max(self.durable, value)
+        except OSError as exc:
+            self._failed(exc)
+            self.request(value)
+
+    def request(self, value: int) -> None:
+        """Reserve up to ``value`` soon, without waiting for the disk."""
+        with self._lock:
+            self._wanted = max(self._wanted, value)
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="signing-timestamp", daemon=True)
+                self._thread.start()
+        self._wake.set()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Wait (up to ``timeout_s``) until every requested value is on disk; True if it is."""
+        deadline = threading.Event()
+        for _ in range(max(1, round(timeout_s / 0.01))):
+            with self._lock:
+                if self.durable >= self._wanted:
+                    return True
+            deadline.wait(0.01)
+        return False
+
+    def _failed(self, exc: OSError) -> None:
+        self.errors += 1
+        self.last_error = f"{self._path}: {exc.strerror or exc}"
+
+    def _run(self) -> None:
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            with self._lock:
+                value = self._wanted
+            if value <= self.durable:
+                continue
+            try:
+                write_timestamp(self._path, value)
+                self.durable = value          # one int assignment: the signing thread reads it as is
+            except OSError as exc:            # full disk, read-only: try again, the signing goes on
+                self._failed(exc)
+                self._wake.wait(RETRY_S)
+                self._wake.set()
+
+
 def signature(key: bytes, signed_part: bytes) -> bytes:
     """The spec's sha256_48(key + header + payload + CRC + link id + timestamp)."""
     return hashlib.sha256(key + signed_part).digest()[:6]
@@ -152,33 +228,27 @@ class Signer:
             raise SigningError(f"signing key is {len(key)} bytes, expected {KEY_BYTES}")
         self._key = key
         self._wall = wall_time_us
-        self._state_path = state_path
         self.timestamp = max(signing_units(wall_time_us()), read_timestamp(state_path))
         self._streams: OrderedDict[tuple[int, int, int], int] = OrderedDict()
-        self._persisted = 0
-        self._retry_at = 0
-        self.persist_errors = 0
-        self.last_persist_error = ""
-        self._persist(self.timestamp)
+        self.reserve = TimestampReserve(state_path) if state_path is not None else None
+        self.beyond_reserve = 0         # frames signed above the window on disk (the disk refused)
+        if self.reserve is not None:
+            self.reserve.write_now(min(TIMESTAMP_MAX, self.timestamp + PERSIST_AHEAD))
+        self._renew_at = self.timestamp + PERSIST_AHEAD - RENEW_LEFT
 
-    def _persist(self, timestamp: int) -> None:
-        if self._state_path is None:
-            self._persisted = TIMESTAMP_MAX
-            return
-        value = min(TIMESTAMP_MAX, timestamp + PERSIST_AHEAD)
-        try:
-            write_timestamp(self._state_path, value)
-            self._persisted = value
-        except OSError as exc:          # full disk: go on signing, try again 1 s (of timestamp) later
-            self._retry_at = timestamp + 100_000
-            self.persist_errors += 1
-            self.last_persist_error = f"{self._state_path}: {exc.strerror or exc}"
+    @property
+    def persist_errors(self) -> int:
+        return self.reserve.errors if self.reserve is not None else 0
 
     def next_timestamp(self) -> int:
-        """Strictly increasing, never below the wall clock, persisted ahead before it is used."""
+        """Strictly increasing, never below the wall clock; no disk access (see the module docstring)."""
         t = min(TIMESTAMP_MAX, max(self.timestamp + 1, signing_units(self._wall())))
-        if t >= self._persisted and t >= self._retry_at:
-            self._persist(t)
+        if self.reserve is not None:
+            if t >= self._renew_at:
+                self.reserve.request(min(TIMESTAMP_MAX, t + PERSIST_AHEAD))
+                self._renew_at = t + PERSIST_AHEAD - RENEW_LEFT
+            if t >= self.reserve.durable:
+                self.beyond_reserve += 1
         self.timestamp = t
         return t
 

@@ -115,3 +115,55 @@ def kill_recorder(tmp: Path, trials: int, seed: int = 2) -> dict:
         frames.append(n)
         ok += n > 0
     return {"trials": trials, "replayable": ok, "frames_min": min(frames), "frames_max": max(frames)}
+
+
+_SIGNER_CHILD = """
+import itertools, sys
+from pathlib import Path
+from mavnav.bridge import signing
+if {no_reserve}:                     # the negative control: the file holds what was sent, no window ahead
+    signing.PERSIST_AHEAD, signing.RENEW_LEFT = 0, 0
+wall = [{start_us}]
+signer = signing.Signer(bytes(range(32)), lambda: wall[0], Path({path!r}))
+for _ in itertools.count():
+    wall[0] += 1_000                 # 1 ms of wall time per frame: a renewal every 30 000 frames
+    sys.stdout.write(f"{{signer.next_timestamp()}}\\n")
+    sys.stdout.flush()               # printed = sent: the parent sees every timestamp that left
+"""
+
+
+def kill_signer(tmp: Path, trials: int, seed: int = 3, reserve: bool = True) -> dict:
+    """Kill a process signing frames (a timestamp per frame, the reserved window renewed by its writer
+    thread) at a random frame; a restart on a board without a clock (wall time 1983: signing time 0)
+    must start above every timestamp it sent, and the file must always read back."""
+    from mavnav.bridge.signing import SIGNING_EPOCH_US, Signer, SigningError, read_timestamp
+
+    rng = random.Random(seed)
+    path = tmp / "signing-timestamp"
+    above, readable = 0, 0
+    for k in range(trials):
+        code = textwrap.dedent(_SIGNER_CHILD.format(no_reserve=not reserve, path=str(path),
+                                                    start_us=SIGNING_EPOCH_US + 10**15 + k * 3_600 * 10**6))
+        proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, text=True)
+        try:
+            last = 0
+            for _ in range(rng.randint(1, 120_000)):
+                line = proc.stdout.readline()
+                if not line:
+                    raise RuntimeError("the signer ended before it was killed")
+                last = int(line)
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(60)
+            sent = [last] + [int(v) for v in proc.stdout.read().split()]    # all that left before the kill
+        finally:
+            proc.kill()
+            proc.stdout.close()
+        try:
+            read_timestamp(path)
+            readable += 1
+        except SigningError:
+            continue
+        restarted = Signer(bytes(range(32)), lambda: SIGNING_EPOCH_US - 10**15, path)
+        above += restarted.next_timestamp() > max(sent)
+    return {"trials": trials, "readable": readable, "restart_above_sent": above}

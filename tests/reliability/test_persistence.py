@@ -2,7 +2,7 @@
 
 import pytest
 
-from tests.reliability.persistence import kill_params_writer, kill_recorder
+from tests.reliability.persistence import kill_params_writer, kill_recorder, kill_signer
 
 
 def test_params_file_survives_kill_9_mid_write(tmp_path):
@@ -16,6 +16,19 @@ def test_an_in_place_writer_fails_the_same_check(tmp_path):
     assert r["readable"] == 0
 
 
+def test_signing_restarts_above_every_timestamp_sent_after_kill_9(tmp_path):
+    """Killed at random frames (across renewals of the reserved window, one possibly mid-write), a
+    restart without a clock starts above everything sent before."""
+    r = kill_signer(tmp_path, 4)
+    assert r["readable"] == r["trials"] and r["restart_above_sent"] == r["trials"]
+
+
+def test_a_signer_without_the_reserved_window_fails_the_same_check(tmp_path):
+    """The negative control: a file that holds only what was sent lets a restart repeat timestamps."""
+    r = kill_signer(tmp_path, 3, reserve=False)
+    assert r["restart_above_sent"] < r["trials"]
+
+
 def test_record_survives_kill_9_mid_flush(tmp_path):
     r = kill_recorder(tmp_path, 2)
     assert r["replayable"] == r["trials"] and r["frames_min"] > 0
@@ -25,6 +38,12 @@ def test_record_survives_kill_9_mid_flush(tmp_path):
 def test_params_file_survives_100_kills(tmp_path):
     r = kill_params_writer(tmp_path, 100)
     assert r["readable"] == 100
+
+
+@pytest.mark.soak
+def test_signing_survives_100_kills(tmp_path):
+    r = kill_signer(tmp_path, 100)
+    assert r["restart_above_sent"] == 100
 
 
 @pytest.mark.soak

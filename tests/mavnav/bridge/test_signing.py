@@ -125,6 +125,7 @@ def test_timestamp_is_persisted_ahead_so_a_restart_without_a_clock_never_repeats
     for k in range(5000):                               # 150 s of frames: past the 60 s reserved at start
         wall[0] = NOW_US + k * 30_000
         sent.append(first.next_timestamp())
+    assert first.reserve.wait(5.0)                     # the writer thread renews it (not the signing path)
     on_disk = read_timestamp(state)
     assert on_disk > max(sent)
     board_without_rtc = Signer(key, lambda: SIGNING_EPOCH_US - 10**15, state)   # clock says 1983
