@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mavnav.logs.read_errors import log_reader
+
 FIELDS = {"accel": ("xacc", "yacc", "zacc", "m/s²"), "gyro": ("xgyro", "ygyro", "zgyro", "rad/s"),
           "mag": ("xmag", "ymag", "zmag", "gauss")}
 
@@ -19,31 +21,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset-out", type=Path, help="write a noise preset (needs accel and gyro)")
 
 
-def load_imu(path: Path) -> tuple[dict[str, np.ndarray], float]:
+def load_imu(path: Path, damage: list[str] | None = None) -> tuple[dict[str, np.ndarray], float]:
+    """HIGHRES_IMU as {sensor: (n, 3) array} and its rate (Hz); ValueError (one line) if unusable."""
+    rows, times = _read_imu(path, damage)
+    if len(rows) < 100:
+        raise ValueError(f"{path}: only {len(rows)} HIGHRES_IMU samples")
+    step_us = np.diff(np.asarray(times, dtype=float))
+    if not (step_us > 0).all():
+        k = int(np.flatnonzero(step_us <= 0)[0]) + 1
+        raise ValueError(f"{path}: HIGHRES_IMU time_usec does not increase at sample {k} "
+                         f"({times[k - 1]} → {times[k]} µs): a reset or damaged clock, or a duplicated block")
+    data = np.array(rows, dtype=float)
+    if not np.isfinite(data).all():
+        bad = int(np.flatnonzero(~np.isfinite(data).all(axis=1))[0])
+        raise ValueError(f"{path}: HIGHRES_IMU sample {bad} is not finite (NaN or infinite field)")
+    rate = 1e6 / float(np.median(step_us))
+    return {name: data[:, 3 * i:3 * i + 3] for i, name in enumerate(FIELDS)}, rate
+
+
+@log_reader("path")
+def _read_imu(path: Path, damage: list[str] | None) -> tuple[list, list]:
     from mavnav.logs.tlog import read_tlog
 
     rows, times = [], []
-    for n, (_, msg) in enumerate(read_tlog(path)):
+    for n, (_, msg) in enumerate(read_tlog(path, damage)):
         if msg.get_type() == "HIGHRES_IMU":
             rows.append([getattr(msg, f) for fields in FIELDS.values() for f in fields[:3]])
             times.append(msg.time_usec)
         if sys.stderr.isatty() and n % 50000 == 0:
             sys.stderr.write(f"\rreading: {len(rows)} IMU samples")
-    if len(rows) < 100:
-        raise ValueError(f"{path}: only {len(rows)} HIGHRES_IMU samples")
-    data = np.array(rows)
-    rate = 1e6 / float(np.median(np.diff(times)))
-    return {name: data[:, 3 * i:3 * i + 3] for i, name in enumerate(FIELDS)}, rate
+    return rows, times
 
 
 def run(args: argparse.Namespace) -> int:
     from mavnav.logs.allan import allan_deviation, preset_text
 
+    damage: list[str] = []
     try:
-        data, rate = load_imu(args.input)
-    except (OSError, ValueError) as exc:
+        data, rate = load_imu(args.input, damage)
+    except (OSError, ValueError) as exc:          # LogReadError is a ValueError: one line either way
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    for line in damage:
+        print(f"warning: {line}", file=sys.stderr)
     sensors = args.sensor or list(FIELDS)
     args.output.mkdir(parents=True, exist_ok=True)
     results = {}

@@ -21,19 +21,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from mavnav.logs.compare import differences, estimate_track, format_table, reference_track
 
+    damage: list[str] = []
     try:
-        est = estimate_track(args.a)
+        est = estimate_track(args.a, damage=damage)
         if args.b is None:
             ref, what = reference_track(args.a, args.reference_component), f"{args.a} reference"
         else:
             try:
-                ref, what = estimate_track(args.b), f"{args.b} estimate"
+                ref, what = estimate_track(args.b, damage=damage), f"{args.b} estimate"
             except ValueError:
                 ref, what = reference_track(args.b, args.reference_component), f"{args.b} reference"
         table, series = differences(est, ref, args.align)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError) as exc:          # LogReadError is a ValueError: one line either way
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    for line in dict.fromkeys(damage):            # the same file read twice says it once
+        print(f"warning: {line}", file=sys.stderr)
     print(f"{args.a} estimate − {what} ({len(est)} ODOMETRY):")
     print(format_table(table))
     if args.plot:

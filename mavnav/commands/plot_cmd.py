@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mavnav.logs.read_errors import log_reader
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("input", type=Path)
@@ -21,15 +23,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--reference-component", type=int, default=1)
 
 
-def collect(path: Path, reference_component: int) -> dict:
-    from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+def collect(path: Path, reference_component: int, damage: list[str] | None = None) -> dict:
+    """The sensors, our estimate and the reference of a record, as arrays (None for a track it lacks)."""
     from mavnav.estimator.measurements.baro_height import height_above_reference
-    from mavnav.logs.compare import OUR_COMPONENTS, estimate_track, reference_track
+    from mavnav.logs.compare import estimate_track, reference_track
+
+    imu, gps, sonar = _read_sensors(path, damage)
+    data = {"imu": np.array(imu), "gps": np.array(gps), "sonar": np.array(sonar)}
+    if len(imu):
+        p = data["imu"][:, 10]
+        ref = p[p > 0][:50].mean() if (p > 0).any() else 0.0
+        data["baro"] = np.array([height_above_reference(x, ref) if x > 0 and ref > 0 else math.nan for x in p])
+    for key, loader in (("estimate", lambda: estimate_track(path)),
+                        ("reference", lambda: reference_track(path, reference_component))):
+        try:
+            data[key] = loader()
+        except ValueError:                      # none in this record, or one that cannot be used: not drawn
+            data[key] = None
+    return data
+
+
+@log_reader("path")
+def _read_sensors(path: Path, damage: list[str] | None) -> tuple[list, list, list]:
+    from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
+    from mavnav.logs.compare import OUR_COMPONENTS
     from mavnav.logs.tlog import read_tlog
 
     imu, gps, sonar = [], [], []
     origin = None
-    for _, m in read_tlog(path):
+    for _, m in read_tlog(path, damage):
         kind = m.get_type()
         if kind == "HIGHRES_IMU":
             imu.append([m.time_usec / 1e6, m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro, m.xmag, m.ymag, m.zmag,
@@ -42,18 +64,7 @@ def collect(path: Path, reference_component: int) -> dict:
         elif kind == "DISTANCE_SENSOR" and m.orientation == 25 and m.get_srcComponent() not in OUR_COMPONENTS[1:]:
             if m.signal_quality != 1:
                 sonar.append([m.time_boot_ms / 1e3, m.current_distance / 100])
-    data = {"imu": np.array(imu), "gps": np.array(gps), "sonar": np.array(sonar)}
-    if len(imu):
-        p = data["imu"][:, 10]
-        ref = p[p > 0][:50].mean() if (p > 0).any() else 0.0
-        data["baro"] = np.array([height_above_reference(x, ref) if x > 0 and ref > 0 else math.nan for x in p])
-    for key, loader in (("estimate", lambda: estimate_track(path)),
-                        ("reference", lambda: reference_track(path, reference_component))):
-        try:
-            data[key] = loader()
-        except ValueError:
-            data[key] = None
-    return data
+    return imu, gps, sonar
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,11 +74,14 @@ def run(args: argparse.Namespace) -> int:
         print("mavnav plot needs matplotlib: pip install 'mavnav[plot]' (or .venv/bin/pip install matplotlib)",
               file=sys.stderr)
         return 1
+    damage: list[str] = []
     try:
-        d = collect(args.input, args.reference_component)
-    except (OSError, ValueError) as exc:
+        d = collect(args.input, args.reference_component, damage)
+    except (OSError, ValueError) as exc:          # LogReadError is a ValueError: one line either way
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    for line in damage:
+        print(f"warning: {line}", file=sys.stderr)
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
     written = []

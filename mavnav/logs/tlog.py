@@ -47,28 +47,34 @@ class TlogWriter:
         self._file.close()
 
 
-def read_tlog(path: str | Path) -> Iterator[tuple[int, object]]:
-    """(timestamp µs, message) for every whole frame; stops at a truncated or corrupt tail."""
+def read_tlog(path: str | Path, damage: list[str] | None = None) -> Iterator[tuple[int, object]]:
+    """(timestamp µs, message) for every whole frame; stops at a truncated or corrupt tail.
+
+    ``damage``: if given, a stop before the end of the file appends one line saying where and how
+    much was used (for the tools' ``warning:``)."""
     data = Path(path).read_bytes()
     mav = mavlink2.MAVLink(None)
     mav.robust_parsing = True
-    i = 0
+    i = frames = 0
     while i + PREFIX.size < len(data):
         (t_us,) = PREFIX.unpack_from(data, i)
-        i += PREFIX.size
-        magic = data[i]
-        if magic == 0xFD and i + 10 <= len(data):
-            length = 12 + data[i + 1] + 13 * (data[i + 2] & 0x01)
-        elif magic == 0xFE and i + 6 <= len(data):
-            length = 8 + data[i + 1]
+        magic = data[i + PREFIX.size]
+        j = i + PREFIX.size
+        if magic == 0xFD and j + 10 <= len(data):
+            length = 12 + data[j + 1] + 13 * (data[j + 2] & 0x01)
+        elif magic == 0xFE and j + 6 <= len(data):
+            length = 8 + data[j + 1]
         else:
-            return
-        if i + length > len(data):
-            return                          # cut mid-frame
-        for msg in mav.parse_buffer(data[i:i + length]) or []:
+            break
+        if j + length > len(data):
+            break                           # cut mid-frame
+        for msg in mav.parse_buffer(data[j:j + length]) or []:
             if msg.get_type() != "BAD_DATA":
+                frames += 1
                 yield t_us, msg
-        i += length
+        i = j + length
+    if damage is not None and i < len(data):
+        damage.append(f"{path}: cut or corrupt at byte {i} of {len(data)}: used the {frames} frames before it")
 
 
 class FastMessage:

@@ -95,3 +95,14 @@ def test_cut_and_corrupt_logs_give_one_line_errors_never_tracebacks(shared_data,
         r = fuzz_logs(shared_data, tmp_path / fmt, fmt, cases, seed=11)
         assert r["traceback"] == r["messy"] == r["hang"] == 0, r["examples"]
         assert r["ok"] + r["error"] == cases
+
+
+def test_compare_allan_and_plot_turn_bad_records_into_one_line_errors(tmp_path):
+    """Cut, corrupted and CRC-valid-but-absurd SITL records (NaN fields, a clock stuck or running
+    back); benchmarks/security.py runs more. Seed 1's first allan cases include clocks running back,
+    which raised ``math domain error`` and ``ZeroDivisionError`` before the time check."""
+    from tests.reliability.log_fuzz import fuzz_tool
+    for tool, cases in (("compare", 60), ("allan", 15), ("plot", 2)):
+        r = fuzz_tool(tmp_path, tool, cases, seed=1)
+        assert r["traceback"] == r["messy"] == r["hang"] == 0, r["examples"]
+        assert r["ok"] + r["error"] == cases
