@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MAVNAV_STATE_DIR", tempfile.mkdtemp(prefix="mavnav-security-state-"))
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from report import header  # noqa: E402
+from security_more import row_param_wreck, row_signing_kills, rows_tools  # noqa: E402
 
 from mavnav.bridge.links import open_link  # noqa: E402
 from mavnav.bridge.signing import TIMESTAMP_MAX, SigningError, load_signing_key, write_signing_key  # noqa: E402
@@ -233,7 +234,8 @@ def section_security(log_cases: int = 1000, param_sets: int = 120_000, kills: in
              "(also run by benchmarks/reliability.py)  ",
              "| check | result |", "|---|---|"]
     for part in (row_lockout, row_bypass, row_amplification, lambda: row_memory(param_sets),
-                 lambda: rows_logs(log_cases), lambda: rows_params_file(kills), rows_key_file):
+                 lambda: rows_logs(log_cases), lambda: rows_tools(log_cases / 1000), lambda: rows_params_file(kills),
+                 lambda: row_signing_kills(kills), row_param_wreck, rows_key_file):
         t0 = time.perf_counter()
         lines += part()
         print(lines[-1], f"({time.perf_counter() - t0:.0f} s)", flush=True)
