@@ -130,6 +130,7 @@ class ParamProbation:
                 self.restored += 1
             else:
                 b.restart_filter()
+                b.ekf.last_reset_reason = "params rolled back: filter restarted (no copy to replay)"
             b.apply_params(good)
         finally:
             self._rolling_back = False

@@ -58,3 +58,25 @@ def test_the_filter_recovers_after_the_rollback(wrecked):
     assert r.sim.bridge.probation.restored == 1
     assert r.odometry[-1].reset_counter == r.sim.bridge.ekf.reset_counter % 256
     assert any("state replayed" in t for t in r.texts)
+
+
+def test_without_a_copy_to_replay_the_rollback_restarts_the_filter(tmp_path, monkeypatch):
+    """A probation window longer than the sample cap drops the copy: the rollback then restarts the
+    filter (it aligns again in flight), the parameters still go back, and the bridge goes on."""
+    import mavnav.bridge.param_rollback as rollback
+
+    monkeypatch.setattr(rollback, "MAX_REPLAY_SAMPLES", 100)       # ≈ 0.1 s: overflowed long before
+    specs = list(param_schema())
+
+    def at_minima(sim):
+        for s in specs:
+            sim.autopilot.send_param_set(s.name, s.min)
+
+    r = run_with_faults(tmp_path, "box", 14.0, [(4.0, at_minima)])
+    bridge = r.sim.bridge
+    assert bridge.guard.rollbacks == 1 and bridge.probation.restored == 0
+    assert bridge.ekf.initialized                                  # aligned again after the restart
+    assert bridge.params.values()["EKF_SONAR_SIG"] == pytest.approx(next(s.default for s in specs
+                                                                           if s.name == "EKF_SONAR_SIG"))
+    assert r.odometry[-1].reset_counter == bridge.ekf.reset_counter % 256
+    assert any("filter restarted (no copy to replay)" in t for t in r.texts)
