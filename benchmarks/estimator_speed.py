@@ -23,18 +23,28 @@ from report import emit, header  # noqa: E402
 
 from mavnav.estimator.ekf import Ekf, EkfOptions  # noqa: E402
 from mavnav.estimator.predict import process_noise_diag  # noqa: E402
-from mavnav.estimator.state import QUAT, THESIS  # noqa: E402
+from mavnav.estimator.state import QUAT  # noqa: E402
 
-DT = 1.0 / 819.2
+DT = 1.0 / 819.2            # the thesis model predicts at the IMU rate
+DT_BIAS = 4.0 / 819.2       # model bias at the front end's 204.8 Hz, the mean of 4 samples
+SAMPLES = {"thesis": 1, "bias": 4, "thesis, q frozen": 1}
 GYRO = np.array([0.01, -0.02, 0.03])
 ACCEL = np.array([0.1, -0.2, -9.8])
 GPS_Z = np.array([0.3, -0.2, -0.6])
 SONAR_M = 0.71
 
 
-NOTES = """Reading the table: predict meets its goal because the filter writes only the changing
-entries of one augmented matrix `[A W]` and does a single `M diag(P, Q) Mᵀ` product, where the
-reference builds A, W and Q afresh and multiplies four times. The updates meet theirs by doing the
+NOTES = """Reading the table: the predict reference (plain_reference.LeanPredict) keeps A and W
+preallocated, fills their changing blocks from the state's floats and does `A P Aᵀ + W Q Wᵀ`, nothing
+else (no symmetrisation): as lean as plain numpy gets. Against it the filter's predict misses the
+0.15× goal (≈ 0.45×): most of its time is fixed per call, ~0.7–1.4 µs per numpy call (one `put` of
+the 52/73 changing entries of `[A W]`, one halving copy of P, two `dot`s, one add) plus ~3–4 µs of
+interpreter float arithmetic for f, A and W and ~4 µs of the Ekf call's own checks (input range,
+divergence, renormalisation, the status record), where the lean reference does about the same
+number of numpy calls without the checks. Rows "vs textbook formulas" time the same reference
+with A's blocks built the textbook way (np.cross, np.outer, a skew matrix, numpy norms) for scale:
+0.16–0.19× of that. Model bias predicts at the front end's 204.8 Hz (dt = 4/819.2 s, the mean
+of 4 samples) against the plain 16-state predict. The updates meet theirs by doing the
 same Joseph-form algebra in fewer numpy calls (each costs ~0.3–0.8 µs here, whatever the size):
 H P is a slice of P's rows for the linear models, S⁻¹, the chi-square test and the factor of
 Joseph's kernel `2X − XSX` are a few dozen Python float operations (estimator/small_gain.py), and
@@ -44,8 +54,7 @@ renormalises q, watches for divergence and builds the status record. Rows "thesi
 the thesis's §4.4.1 option (position/velocity updates leave q alone): the gain is then not of the
 symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are shown for completeness
 (the goal is stated for the two models' updates). Model bias's rows are compared with the plain
-16-state update on the same state (its sonar update is tilt-corrected, so its reference is too);
-its predict is compared with the thesis reference, for scale only."""
+16-state update on the same state (its sonar update is tilt-corrected, so its reference is too)."""
 
 
 def per_call_us(fn, calls: int) -> float:
@@ -82,8 +91,9 @@ CONFIGS = {   # row label: filter options
 def started(config: str) -> Ekf:
     ekf = Ekf(CONFIGS[config])
     ekf.initialize([0.0, 0.0, -0.7], [0.0, 0.0, 0.0], [0.9, 0.1, -0.2, 0.3])
+    dt, samples = step_of(config)
     for _ in range(100):
-        ekf.predict(GYRO, ACCEL, DT)
+        ekf.predict(GYRO, ACCEL, dt, samples=samples)
     return ekf
 
 
@@ -104,15 +114,36 @@ def plain_updates(ekf: Ekf) -> dict:
     }
 
 
-def check_reference_matches() -> None:
-    ekf = started("thesis")
+TEXTBOOK_ROW = "predict vs textbook formulas"
+
+
+def step_of(config: str) -> tuple[float, int]:
+    """(dt s, samples) of one predict of this configuration."""
+    return (DT_BIAS, 4) if CONFIGS[config].model == "bias" else (DT, 1)
+
+
+def plain_predict(ekf: Ekf, config: str, textbook: bool = False):
+    """The lean plain predict for this filter's model from its current state, with its Q."""
+    dt, samples = step_of(config)
+    lean = ref.LeanPredict(ekf.layout.size, textbook)
     p = ekf.params
-    Q = np.diag(process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, 0, 0, DT, THESIS))
-    x_ref, P_ref = ref.predict(ekf.x, ekf.P, GYRO, ACCEL, DT, Q)
-    ekf.predict(GYRO, ACCEL, DT)
-    np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
-    np.testing.assert_allclose(ekf.x[6:10], x_ref[6:10] / np.linalg.norm(x_ref[6:10]), atol=1e-12)
-    np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-10, atol=1e-14)
+    q = process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt, ekf.layout)
+    q[:6] /= samples            # the mean of `samples` sensor samples, as the filter's Q
+    Q = np.diag(q)
+    x, P = ekf.x.copy(), ekf.P.copy()
+    return lambda: lean(x, P, GYRO, ACCEL, dt, Q)
+
+
+def check_reference_matches() -> None:
+    for config, textbook in (("thesis", False), ("bias", False), ("thesis", True), ("bias", True)):
+        ekf = started(config)
+        x_ref, P_ref = plain_predict(ekf, config, textbook)()
+        dt, samples = step_of(config)
+        ekf.predict(GYRO, ACCEL, dt, samples=samples)
+        np.testing.assert_allclose(ekf.x[:6], x_ref[:6], atol=1e-12)
+        np.testing.assert_allclose(ekf.x[6:10], x_ref[6:10] / np.linalg.norm(x_ref[6:10]), atol=1e-12)
+        np.testing.assert_allclose(ekf.x[10:], x_ref[10:], atol=1e-12)
+        np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-10, atol=1e-14)
     for config in CONFIGS:
         check_updates_match(started(config))
 
@@ -128,7 +159,7 @@ def check_updates_match(ekf: Ekf) -> None:
         np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-9, atol=1e-14)
 
 
-def model_rows(model: str, plain_predict, calls: int, repeats: int) -> list[tuple]:
+def model_rows(model: str, calls: int, repeats: int) -> list[tuple]:
     """``(model, step, filter µs, reference µs, ratio)`` for each step of one configuration."""
     ekf = started(model)
     x_start, P_start = ekf.x.copy(), ekf.P.copy()
@@ -140,8 +171,11 @@ def model_rows(model: str, plain_predict, calls: int, repeats: int) -> list[tupl
         return call
 
     plain = plain_updates(ekf)
+    dt, samples = step_of(model)
     steps = {
-        "predict": (fresh(lambda: ekf.predict(GYRO, ACCEL, DT)), plain_predict),
+        "predict": (fresh(lambda: ekf.predict(GYRO, ACCEL, dt, samples=samples)), plain_predict(ekf, model)),
+        TEXTBOOK_ROW: (fresh(lambda: ekf.predict(GYRO, ACCEL, dt, samples=samples)),
+                       plain_predict(ekf, model, textbook=True)),
         "GPS position update (3-D)": (fresh(lambda: ekf.fuse_gps_position(GPS_Z, 0)),
                                       lambda: plain["GPS position update (3-D)"](x_start, P_start)),
         "sonar update (scalar)": (fresh(lambda: ekf.fuse_sonar(SONAR_M, 0)),
@@ -159,12 +193,7 @@ def main() -> int:
     check_reference_matches()
     n, r = args.calls, args.repeats
 
-    thesis = started("thesis")
-    p = thesis.params
-    Q = np.diag(process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, 0, 0, DT, THESIS))
-    x_thesis, P_thesis = thesis.x.copy(), thesis.P.copy()
-    plain_predict = lambda: ref.predict(x_thesis, P_thesis, GYRO, ACCEL, DT, Q)  # noqa: E731
-    rows = [row for config in CONFIGS for row in model_rows(config, plain_predict, n, r)]
+    rows = [row for config in CONFIGS for row in model_rows(config, n, r)]
     loop = statistics.median(per_call_us(lambda: None, n) for _ in range(r))
 
     lines = header("Estimator speed", f"python benchmarks/estimator_speed.py --calls {n} --repeats {r}") + [
@@ -177,12 +206,11 @@ def main() -> int:
         "|---|---|---|---|---|---|",
     ]
     for model, step, us, ref_us, ratio in rows:
-        if step == "predict" and model != "thesis":
-            # the goal is the thesis predict's; model bias has 16 states against the 10-state reference
-            note = "(16 states; no goal)" if model == "bias" else "(same as thesis)"
+        if step == TEXTBOOK_ROW or (step == "predict" and model == "thesis, q frozen"):
+            note = "(for scale)" if step == TEXTBOOK_ROW else "(same as thesis)"
             lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | {note} |")
             continue
-        goal = 0.25 if step == "predict" else 0.5
+        goal = 0.15 if step == "predict" else 0.5
         verdict = "met" if ratio <= goal else "missed"
         lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | ≤ {goal} ({verdict}) |")
     lines += ["", NOTES]

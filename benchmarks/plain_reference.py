@@ -1,11 +1,14 @@
 """Plain, straightforward numpy versions of the thesis filter's steps, for speed comparison.
 
-Written the way a textbook (or the thesis's own prototype) would: fresh arrays each call,
-``np.dot``, ``np.linalg.inv``, full matrices. They compute the same numbers as the filter
+Written the way a textbook (or the thesis's own prototype) would: ``np.dot``, ``np.linalg.inv``,
+full matrices; the predict (:class:`LeanPredict`) keeps A and W preallocated and fills their
+changing blocks, as lean as plain code gets. They compute the same numbers as the filter
 (benchmarks/estimator_speed.py checks that before timing).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -47,26 +50,88 @@ def delta_quat_jacobian(phi):
     return dq, J
 
 
-def predict(x, P, gyro, accel, dt, Q):
-    """Thesis predict: x⁻ = f(x, u), P⁻ = A P Aᵀ + W Q Wᵀ."""
-    p, v, q = x[0:3], x[3:6], x[6:10]
-    C = dcm(q)
-    dq, J = delta_quat_jacobian(gyro * dt)
-    x_new = np.concatenate([p + v * dt, v + (np.dot(C, accel) + G_NED) * dt, np.dot(quat_left(q), dq)])
-    w, vec = q[0], q[1:]
-    dRa_dq = np.hstack([
-        (2 * w * accel + 2 * np.cross(vec, accel)).reshape(3, 1),
-        2 * np.dot(vec, accel) * np.eye(3) + 2 * np.outer(vec, accel) - 2 * np.outer(accel, vec) - 2 * w * skew(accel),
+class LeanPredict:
+    """Textbook predict ``x⁻ = f(x, u)``, ``P⁻ = A P Aᵀ + W Q Wᵀ``, as lean as plain code gets.
+
+    A and W are preallocated (their constant entries set once) and their changing blocks are
+    filled from the plain formulas each call; then the two products, nothing else (no
+    symmetrisation). ``n`` = 10 (thesis) or 16 (model bias: ``ω = ω̃ − b_g``, ``f = f̃ − b_a``,
+    ∂/∂b_g = −W_q, ∂/∂b_a = −R dt; Q then carries the bias random walks).
+
+    With ``textbook=True`` the blocks come from the vector formulas (``np.cross``, ``np.outer``, a
+    skew matrix, numpy's norm) as a textbook writes them: the "lean plain" predict issue 16
+    measured at ≈ 43 µs. The default builds them from the state's floats (``tolist``), which is
+    leaner still and is the reference the filter's ratio is reported against.
+    """
+
+    def __init__(self, n=10, textbook=False):
+        self.n = n
+        self.textbook = textbook
+        self.A = np.eye(n)
+        self.W = np.zeros((n, n - 4))
+        self.W[range(10, n), range(6, n - 4)] = 1.0
+
+    def __call__(self, x, P, gyro, accel, dt, Q):
+        A, W = self.A, self.W
+        if self.n == 16:
+            gyro, accel = gyro - x[10:13], accel - x[13:16]
+        if self.textbook:
+            q = x[6:10]
+            dq, J = delta_quat_jacobian(gyro * dt)
+            w, vec = q[0], q[1:]
+            dra_dq = np.hstack([
+                (2 * w * accel + 2 * np.cross(vec, accel)).reshape(3, 1),
+                2 * np.dot(vec, accel) * np.eye(3) + 2 * np.outer(vec, accel) - 2 * np.outer(accel, vec)
+                - 2 * w * skew(accel),
+            ])
+        else:
+            q = x[6:10].tolist()
+            dq, J = lean_delta_quat_jacobian(*(gyro * dt).tolist())
+            dra_dq = lean_rotated_force_jacobian(q, accel.tolist())
+        C = dcm(q)
+        QL = quat_left(q)
+        x_new = x.copy()
+        x_new[0:3] = x[0:3] + x[3:6] * dt
+        x_new[3:6] = x[3:6] + (np.dot(C, accel) + G_NED) * dt
+        x_new[6:10] = np.dot(QL, dq)
+        A[0, 3] = A[1, 4] = A[2, 5] = dt
+        A[3:6, 6:10] = dra_dq * dt
+        A[6:10, 6:10] = quat_right(dq)
+        W[3:6, 0:3] = C * dt
+        W[6:10, 3:6] = np.dot(QL, J) * dt
+        if self.n == 16:
+            A[3:6, 13:16] = -W[3:6, 0:3]
+            A[6:10, 10:13] = -W[6:10, 3:6]
+        return x_new, np.dot(np.dot(A, P), A.T) + np.dot(np.dot(W, Q), W.T)
+
+
+def lean_rotated_force_jacobian(q, f):
+    """∂(R(q) f)/∂q (3×4) from the floats of q and f."""
+    w, qx, qy, qz = q
+    ax, ay, az = f
+    vf = qx * ax + qy * ay + qz * az
+    return 2 * np.array([
+        [w * ax + qy * az - qz * ay, vf, qx * ay - qy * ax + w * az, qx * az - qz * ax - w * ay],
+        [w * ay + qz * ax - qx * az, qy * ax - qx * ay - w * az, vf, qy * az - qz * ay + w * ax],
+        [w * az + qx * ay - qy * ax, qz * ax - qx * az + w * ay, qz * ay - qy * az - w * ax, vf],
     ])
-    A = np.eye(10)
-    A[0:3, 3:6] = np.eye(3) * dt
-    A[3:6, 6:10] = dRa_dq * dt
-    A[6:10, 6:10] = quat_right(dq)
-    W = np.zeros((10, 6))
-    W[3:6, 0:3] = C * dt
-    W[6:10, 3:6] = np.dot(quat_left(q), J) * dt
-    P_new = np.dot(np.dot(A, P), A.T) + np.dot(np.dot(W, Q), W.T)
-    return x_new, 0.5 * (P_new + P_new.T)
+
+
+def lean_delta_quat_jacobian(px, py, pz):
+    """:func:`delta_quat_jacobian` from the three floats of φ, with ``math`` instead of numpy scalars."""
+    n2 = px * px + py * py + pz * pz
+    if n2 < 1e-4:
+        c, s, hw, k = 1 - n2 / 8 + n2 * n2 / 384, 0.5 - n2 / 48 + n2 * n2 / 3840, 0.25 - n2 / 96, -1 / 24 + n2 / 960
+    else:
+        n = math.sqrt(n2)
+        c, sn = math.cos(n / 2), math.sin(n / 2)
+        s, hw, k = sn / n, sn / (2 * n), (c * n / 2 - sn) / (n2 * n)
+    dq = np.array([c, s * px, s * py, s * pz])
+    J = np.array([[-hw * px, -hw * py, -hw * pz],
+                  [s + k * px * px, k * px * py, k * px * pz],
+                  [k * py * px, s + k * py * py, k * py * pz],
+                  [k * pz * px, k * pz * py, s + k * pz * pz]])
+    return dq, J
 
 
 def update(x, P, z, h, H, R, frozen=None):

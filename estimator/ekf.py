@@ -134,22 +134,16 @@ class Ekf:
         per-axis variance to add for this step, (rad/s)² and (m/s²)² (the front end's
         discretisation error of a low-rate stream).
         """
-        gyro = [float(v) for v in gyro_rad_s]
-        accel = [float(v) for v in accel_m_s2]
+        gyro = gyro_rad_s.tolist() if type(gyro_rad_s) is np.ndarray else [float(v) for v in gyro_rad_s]
+        accel = accel_m_s2.tolist() if type(accel_m_s2) is np.ndarray else [float(v) for v in accel_m_s2]
         gx, gy, gz = gyro
         ax, ay, az = accel
-        reason = ""
-        if not self.initialized:
-            reason = "not initialised"
-        elif not math.isfinite(gx + gy + gz + ax + ay + az + dt_s):  # a sum is finite iff every term is
-            reason = "non-finite"
-        elif not 0.0 < dt_s <= self.options.max_dt_s:
-            reason = f"dt {dt_s:g} s outside (0, {self.options.max_dt_s:g}]"
-        elif max(abs(gx), abs(gy), abs(gz)) > GYRO_LIMIT_RAD_S or max(abs(ax), abs(ay), abs(az)) > ACCEL_LIMIT_M_S2:
-            reason = "beyond sensor range"
-        if reason:
-            self.rejected["imu"] += self.initialized
-            return PredictStatus(t_us, dt_s, False, reason)
+        g_lim, a_lim = GYRO_LIMIT_RAD_S, ACCEL_LIMIT_M_S2
+        # the common case in one chain of float comparisons (NaN and ±inf fail them); the reason otherwise
+        if not (self.initialized and 0.0 < dt_s <= self.options.max_dt_s and -g_lim <= gx <= g_lim
+                and -g_lim <= gy <= g_lim and -g_lim <= gz <= g_lim and -a_lim <= ax <= a_lim
+                and -a_lim <= ay <= a_lim and -a_lim <= az <= a_lim):
+            return self._refused_imu(gyro, accel, dt_s, t_us)
         if extra_gyro_var is not None or extra_accel_var is not None:
             q = self._process_noise(dt_s, samples)
             q[0:3] += extra_accel_var if extra_accel_var is not None else 0.0
@@ -174,6 +168,19 @@ class Ekf:
         self.P = P
         self._gyro = gyro
         return PredictStatus(t_us, dt_s, True)
+
+    def _refused_imu(self, gyro: list, accel: list, dt_s: float, t_us: int) -> PredictStatus:
+        """The status of an IMU input :meth:`predict` refuses, with the first reason that applies."""
+        if not self.initialized:
+            reason = "not initialised"
+        elif not math.isfinite(sum(gyro) + sum(accel) + dt_s):  # a sum is finite iff every term is
+            reason = "non-finite"
+        elif not 0.0 < dt_s <= self.options.max_dt_s:
+            reason = f"dt {dt_s:g} s outside (0, {self.options.max_dt_s:g}]"
+        else:
+            reason = "beyond sensor range"
+        self.rejected["imu"] += self.initialized
+        return PredictStatus(t_us, dt_s, False, reason)
 
     def _process_noise(self, dt_s: float, samples: int = 1) -> np.ndarray:
         p = self.params

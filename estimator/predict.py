@@ -8,12 +8,14 @@ With the IMU as the input ``u = (ω̃, f̃)`` and its noise ``w = (w_f, w_ω)`` 
 - model ``bias``: ``ω = ω̃ − b_g``, ``f = f̃ − b_a``; the biases are random walks.
 
 ``P⁻ = A P Aᵀ + W Q Wᵀ`` with ``A = ∂f/∂x`` and ``W = ∂f/∂w`` in closed form and
-``Q = diag(σ_f², σ_ω², σ_bg² dt, σ_ba² dt)``.
+``Q = diag(σ_f², σ_ω², σ_rw² dt…)``: the IMU's six inputs, then one random walk per state after
+the ten kinematic ones (the biases; any further constant state a layout appends is handled the
+same way with no new code here: its row of A is the identity and its column of W a unit vector).
 
 :func:`propagate` is the plain pure function. :class:`Propagator` computes the same numbers
-with preallocated matrices and one augmented product ``[A  W√Q] diag(P, I) [A  W√Q]ᵀ``, which
-is what the filter runs (about 4× faster than textbook numpy; benchmarks/estimator_speed.py).
-Both share :func:`_step`, the float arithmetic of f, A and W.
+with preallocated matrices and one augmented product ``[A  W] diag(P, Q) [A  W]ᵀ``, which is what
+the filter runs (benchmarks/estimator_speed.py). Both share :func:`_step`, the float arithmetic
+of f and of the entries of A and W that change each step.
 """
 
 from __future__ import annotations
@@ -27,36 +29,18 @@ from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
 from mavnav.estimator.state import StateLayout
 
 _G = STANDARD_GRAVITY_M_S2
+KINEMATIC_STATES = 10     # p, v, q: the rows of A that change each step
+IMU_INPUTS = 6            # w_f, w_ω: the first columns of W
 
 
-def _delta_quat_and_jacobian(px: float, py: float, pz: float):
-    """Δq(φ) and the columns-by-row terms of ∂Δq/∂φ for a rotation vector φ, rad."""
-    n2 = px * px + py * py + pz * pz
-    if n2 < 1e-4:  # |φ| < 1e-2: series, exact to ~1e-12 (typical |ω dt| at 819 Hz is ~1e-3)
-        c = 1.0 - n2 / 8.0 + n2 * n2 / 384.0
-        s = 0.5 - n2 / 48.0 + n2 * n2 / 3840.0          # sin(n/2)/n
-        hw = 0.25 - n2 / 96.0                           # sin(n/2)/(2n)
-        k = -1.0 / 24.0 + n2 / 960.0                    # (cos(n/2) n/2 − sin(n/2))/n³
-    else:
-        n = math.sqrt(n2)
-        c, sn = math.cos(n / 2), math.sin(n / 2)
-        s = sn / n
-        hw = sn / (2 * n)
-        k = (c * n / 2 - sn) / (n2 * n)
-    dq = (c, s * px, s * py, s * pz)
-    # column j of ∂Δq/∂φ: (−hw φ_j, s e_j + k φ φ_j)
-    cols = (
-        (-hw * px, s + k * px * px, k * py * px, k * pz * px),
-        (-hw * py, k * px * py, s + k * py * py, k * pz * py),
-        (-hw * pz, k * px * pz, k * py * pz, s + k * pz * pz),
-    )
-    return dq, cols
+def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool) -> tuple[list, list]:
+    """Float core: ``(x⁺ of the first 10 (16 with bias) states, the changing entries of [A W])``.
 
-
-def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool):
-    """Float core: returns ``(x⁺ as list, dynamic A entries, R·dt (9), G = ∂q⁺/∂ω (12))``.
-
-    The A entries come in the order of :func:`_a_indices`; R·dt and G row-major.
+    The entries come in the order of :func:`_m_indices`. Written for few Python float operations
+    (the filter's cost at 819.2 Hz is mostly this interpreter arithmetic, not numpy): R(q) is
+    formed times dt, ``q ⊗ Δq = c q + s (q ⊗ (0, φ))`` and ``G = ∂q⁺/∂ω`` reuse that product
+    (column j of ``Q_L(q) ∂Δq/∂φ`` is ``φ_j (k r − h q) + s q ⊗ (0, e_j)``), and ∂(R f)/∂q has
+    six distinct entries besides ``v·f``.
     """
     pn, pe, pd, vn, ve, vd, w, qx, qy, qz = xs[:10]
     gx, gy, gz = gyro
@@ -64,92 +48,104 @@ def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool):
     if has_bias:
         gx, gy, gz = gx - xs[10], gy - xs[11], gz - xs[12]
         ax, ay, az = ax - xs[13], ay - xs[14], az - xs[15]
+    px, py, pz = gx * dt, gy * dt, gz * dt          # rotation vector φ, rad
+    n2 = px * px + py * py + pz * pz
+    if n2 < 1e-4:  # |φ| < 1e-2: series, exact to ~1e-12 (typical |ω dt| at 819 Hz is ~1e-3)
+        c = 1.0 - n2 / 8.0 + n2 * n2 / 384.0
+        s = 0.5 - n2 / 48.0 + n2 * n2 / 3840.0          # sin(n/2)/n
+        h = 0.25 - n2 / 96.0                            # sin(n/2)/(2n)
+        k = -1.0 / 24.0 + n2 / 960.0                    # (cos(n/2) n/2 − sin(n/2))/n³
+    else:
+        nrm = math.sqrt(n2)
+        c, sn = math.cos(nrm / 2), math.sin(nrm / 2)
+        s = sn / nrm
+        h = sn / (2 * nrm)
+        k = (c * nrm / 2 - sn) / (n2 * nrm)
     ww, xx, yy, zz = w * w, qx * qx, qy * qy, qz * qz
-    r00, r01, r02 = ww + xx - yy - zz, 2 * (qx * qy - w * qz), 2 * (qx * qz + w * qy)
-    r10, r11, r12 = 2 * (qx * qy + w * qz), ww - xx + yy - zz, 2 * (qy * qz - w * qx)
-    r20, r21, r22 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), ww - xx - yy + zz
-    (dw, dx, dy, dz), cols = _delta_quat_and_jacobian(gx * dt, gy * dt, gz * dt)
+    xy, xz, yz, wx, wy, wz = qx * qy, qx * qz, qy * qz, w * qx, w * qy, w * qz
+    d2 = dt + dt
+    r00, r01, r02 = (ww + xx - yy - zz) * dt, (xy - wz) * d2, (xz + wy) * d2      # R(q) dt
+    r10, r11, r12 = (xy + wz) * d2, (ww - xx + yy - zz) * dt, (yz - wx) * d2
+    r20, r21, r22 = (xz - wy) * d2, (yz + wx) * d2, (ww - xx - yy + zz) * dt
+    rw = -qx * px - qy * py - qz * pz                  # r = q ⊗ (0, φ)
+    rx = w * px + qy * pz - qz * py
+    ry = w * py - qx * pz + qz * px
+    rz = w * pz + qx * py - qy * px
     x_new = [
         pn + vn * dt, pe + ve * dt, pd + vd * dt,
-        vn + (r00 * ax + r01 * ay + r02 * az) * dt,
-        ve + (r10 * ax + r11 * ay + r12 * az) * dt,
-        vd + (r20 * ax + r21 * ay + r22 * az + _G) * dt,
-        w * dw - qx * dx - qy * dy - qz * dz,
-        w * dx + qx * dw + qy * dz - qz * dy,
-        w * dy - qx * dz + qy * dw + qz * dx,
-        w * dz + qx * dy - qy * dx + qz * dw,
+        vn + r00 * ax + r01 * ay + r02 * az,
+        ve + r10 * ax + r11 * ay + r12 * az,
+        vd + r20 * ax + r21 * ay + r22 * az + _G * dt,
+        c * w + s * rw, c * qx + s * rx, c * qy + s * ry, c * qz + s * rz,
     ]
-    if has_bias:
-        x_new += xs[10:16]
     # ∂(R(q) f)/∂q · dt: ∂/∂w = 2(w f + v×f); ∂/∂v = 2(v·f) I + 2 v fᵀ − 2 f vᵀ − 2 w [f]×
-    t = 2 * dt
-    vf = qx * ax + qy * ay + qz * az
-    a_vals = [
-        dt, dt, dt,
-        t * (w * ax + qy * az - qz * ay), t * vf, t * (qx * ay - ax * qy + w * az), t * (qx * az - ax * qz - w * ay),
-        t * (w * ay + qz * ax - qx * az), t * (qy * ax - ay * qx - w * az), t * vf, t * (qy * az - ay * qz + w * ax),
-        t * (w * az + qx * ay - qy * ax), t * (qz * ax - az * qx + w * ay), t * (qz * ay - az * qy - w * ax), t * vf,
-        # ∂(q ⊗ Δq)/∂q = Q_R(Δq)
-        dw, -dx, -dy, -dz, dx, dw, dz, -dy, dy, -dz, dw, dx, dz, dy, -dx, dw,
-    ]
-    rdt = [r00 * dt, r01 * dt, r02 * dt, r10 * dt, r11 * dt, r12 * dt, r20 * dt, r21 * dt, r22 * dt]
-    # G = Q_L(q) ∂Δq/∂φ dt: each column is q ⊗ (column of ∂Δq/∂φ), times dt
-    (a0, b0, c0, d0), (a1, b1, c1, d1), (a2, b2, c2, d2) = cols
+    fx, fy, fz = d2 * ax, d2 * ay, d2 * az
+    vf = qx * fx + qy * fy + qz * fz
+    a0, b0, c0 = w * fx + qy * fz - qz * fy, w * fy + qz * fx - qx * fz, w * fz + qx * fy - qy * fx
+    a2, a3, b3 = qx * fy - qy * fx + w * fz, qx * fz - qz * fx - w * fy, qy * fz - qz * fy + w * fx
+    dx, dy, dz = s * px, s * py, s * pz               # Δq = (c, dx, dy, dz)
+    sd = s * dt
+    sw, sx, sy, sz = sd * w, sd * qx, sd * qy, sd * qz
+    hw, hx, hy, hz = (k * rw - h * w) * dt, (k * rx - h * qx) * dt, (k * ry - h * qy) * dt, (k * rz - h * qz) * dt
     g = [
-        dt * (w * a0 - qx * b0 - qy * c0 - qz * d0), dt * (w * a1 - qx * b1 - qy * c1 - qz * d1),
-        dt * (w * a2 - qx * b2 - qy * c2 - qz * d2),
-        dt * (qx * a0 + w * b0 - qz * c0 + qy * d0), dt * (qx * a1 + w * b1 - qz * c1 + qy * d1),
-        dt * (qx * a2 + w * b2 - qz * c2 + qy * d2),
-        dt * (qy * a0 + qz * b0 + w * c0 - qx * d0), dt * (qy * a1 + qz * b1 + w * c1 - qx * d1),
-        dt * (qy * a2 + qz * b2 + w * c2 - qx * d2),
-        dt * (qz * a0 - qy * b0 + qx * c0 + w * d0), dt * (qz * a1 - qy * b1 + qx * c1 + w * d1),
-        dt * (qz * a2 - qy * b2 + qx * c2 + w * d2),
+        px * hw - sx, py * hw - sy, pz * hw - sz,
+        px * hx + sw, py * hx - sz, pz * hx + sy,
+        px * hy + sz, py * hy + sw, pz * hy - sx,
+        px * hz - sy, py * hz + sx, pz * hz + sw,
     ]
-    if has_bias:
-        a_vals += [-v for v in rdt]
-        a_vals += [-v for v in g]
-    return x_new, a_vals, rdt, g
+    rdt = [r00, r01, r02, r10, r11, r12, r20, r21, r22]
+    vals = [
+        dt, dt, dt,
+        a0, vf, a2, a3, b0, -a2, vf, b3, c0, -a3, -b3, vf,
+        c, -dx, -dy, -dz, dx, c, dz, -dy, dy, -dz, c, dx, dz, dy, -dx, c,     # ∂(q ⊗ Δq)/∂q = Q_R(Δq)
+    ]
+    vals += rdt
+    vals += g
+    if has_bias:      # ∂/∂b_g = −G, ∂/∂b_a = −R dt
+        x_new += xs[10:16]
+        vals += [-v for v in g]
+        vals += [-v for v in rdt]
+    return x_new, vals
 
 
-@lru_cache(maxsize=4)
-def _a_indices(n: int, has_bias: bool) -> np.ndarray:
-    """Flat indices (row-major, n×n) of the entries of A that :func:`_step` fills, in its order."""
-    idx = [0 * n + 3, 1 * n + 4, 2 * n + 5]
-    idx += [r * n + c for r in range(3, 6) for c in range(6, 10)]
-    idx += [r * n + c for r in range(6, 10) for c in range(6, 10)]
+@lru_cache(maxsize=8)
+def _m_indices(n: int, m: int, has_bias: bool) -> np.ndarray:
+    """Flat indices (row-major, n × (n+m)) in ``[A W]`` of the entries :func:`_step` fills, in its order."""
+    w = n + m
+    idx = [0 * w + 3, 1 * w + 4, 2 * w + 5]
+    idx += [r * w + c for r in range(3, 6) for c in range(6, 10)]
+    idx += [r * w + c for r in range(6, 10) for c in range(6, 10)]
+    idx += [r * w + n + c for r in range(3, 6) for c in range(0, 3)]
+    idx += [r * w + n + c for r in range(6, 10) for c in range(3, 6)]
     if has_bias:
-        idx += [r * n + c for r in range(3, 6) for c in range(13, 16)]
-        idx += [r * n + c for r in range(6, 10) for c in range(10, 13)]
+        idx += [r * w + c for r in range(6, 10) for c in range(10, 13)]
+        idx += [r * w + c for r in range(3, 6) for c in range(13, 16)]
     return np.array(idx)
 
 
-@lru_cache(maxsize=4)
-def _w_indices(n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Flat indices (row-major, n×m) of W's R·dt block and G block."""
-    rdt = np.array([r * m + c for r in range(3, 6) for c in range(0, 3)])
-    g = np.array([r * m + c for r in range(6, 10) for c in range(3, 6)])
-    return rdt, g
-
+def _m_template(n: int, m: int) -> np.ndarray:
+    """``[A W]`` with its constant entries: A's identity, W's unit column for each random-walk state."""
+    M = np.zeros((n, n + m))
+    M[:, :n] = np.eye(n)
+    rw = range(KINEMATIC_STATES, n)
+    M[rw, [n + IMU_INPUTS + i - KINEMATIC_STATES for i in rw]] = 1.0
+    return M
 
 def noise_inputs(layout: StateLayout) -> int:
-    """Number of noise inputs m (columns of W): 6, or 12 with bias random walks."""
-    return 12 if layout.has_bias else 6
+    """Number of noise inputs m (columns of W): the IMU's 6, then one per state after the first 10."""
+    return IMU_INPUTS + layout.size - KINEMATIC_STATES
 
 
 def propagate_state_and_jacobians(x: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray, dt_s: float,
                                   layout: StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``f(x, u)``, ``A = ∂f/∂x`` (n×n) and ``W = ∂f/∂w`` (n×m), fresh arrays."""
     n, m = layout.size, noise_inputs(layout)
-    xs, a_vals, rdt, g = _step(x.tolist(), gyro_rad_s.tolist(), accel_m_s2.tolist(), float(dt_s), layout.has_bias)
-    A = np.eye(n)
-    A.put(_a_indices(n, layout.has_bias), a_vals)
-    W = np.zeros((n, m))
-    rdt_idx, g_idx = _w_indices(n, m)
-    W.put(rdt_idx, rdt)
-    W.put(g_idx, g)
-    if layout.has_bias:
-        W[range(10, 16), range(6, 12)] = 1.0
-    return np.array(xs), A, W
+    xs, vals = _step(x.tolist(), gyro_rad_s.tolist(), accel_m_s2.tolist(), float(dt_s), layout.has_bias)
+    M = _m_template(n, m)
+    M.put(_m_indices(n, m, layout.has_bias), vals)
+    x_new = np.array(x, dtype=float)
+    x_new[:len(xs)] = xs      # states beyond the model's own are constant
+    return x_new, M[:, :n].copy(), M[:, n:].copy()
 
 
 def propagate(x: np.ndarray, P: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray, dt_s: float,
@@ -179,40 +175,36 @@ def process_noise_diag(accel_sigma_m_s2, gyro_sigma_rad_s, gyro_bias_rw: float, 
 class Propagator:
     """:func:`propagate` with preallocated work matrices (the filter's hot path).
 
-    ``P⁻ = M diag(P, Q) Mᵀ`` with ``M = [A  W]``: M and the Q block are kept between calls, and
-    one ``put`` writes the entries of A and W that change each step.
+    ``P⁻ = M diag(P, Q) Mᵀ`` with ``M = [A  W]``: M and the Q block are kept between calls and
+    one ``put`` writes the entries that change. The work matrix holds ``½ diag(P, Q)``, so the
+    product is ``½ P⁻`` exactly (halving is exact in binary floating point) and the symmetrised
+    result ``½ (P⁻ + P⁻ᵀ)`` is a single add.
     """
 
     def __init__(self, layout: StateLayout) -> None:
         self.layout = layout
         n, m = layout.size, noise_inputs(layout)
+        self._has_bias = layout.has_bias
         self._n = n
-        self._M = np.zeros((n, n + m))
-        self._M[:, :n] = np.eye(n)
-        if layout.has_bias:
-            self._M[range(10, 16), range(n + 6, n + 12)] = 1.0
-        self._Pa = np.zeros((n + m, n + m))
-        a_idx = _a_indices(n, layout.has_bias)
-        w_rdt, w_g = _w_indices(n, m)
-        to_m = [(i // n) * (n + m) + i % n for i in a_idx.tolist()]
-        to_m += [(i // m) * (n + m) + n + i % m for i in w_rdt.tolist() + w_g.tolist()]
-        self._m_idx = np.array(to_m)
+        self._M = _m_template(n, m)
+        self._Mt = self._M.T            # a view: follows every put
+        self._half = np.zeros((n + m, n + m))
+        self._half_P = self._half[:n, :n]
+        self._diag_q = (range(n, n + m), range(n, n + m))
+        self._m_idx = _m_indices(n, m, layout.has_bias)
 
     def set_noise(self, q_diag: np.ndarray) -> None:
         """Load Q's diagonal (change it whenever dt or the noise parameters change)."""
-        n = self._n
-        k = len(q_diag)
-        self._Pa[range(n, n + k), range(n, n + k)] = q_diag
+        self._half[self._diag_q] = 0.5 * np.asarray(q_diag, dtype=float)
 
     def step(self, x: np.ndarray, P: np.ndarray, gyro: list, accel: list, dt_s: float):
         """Returns fresh ``(x⁻ list, P⁻ array)``; the caller checks the list before keeping it."""
+        xs, vals = _step(x.tolist(), gyro, accel, dt_s, self._has_bias)
         n = self._n
-        xs, a_vals, rdt, g = _step(x.tolist(), gyro, accel, dt_s, self.layout.has_bias)
+        if len(xs) < n:
+            xs += x[len(xs):].tolist()   # constant states a layout appends after the model's own
         M = self._M
-        M.put(self._m_idx, a_vals + rdt + g)
-        Pa = self._Pa
-        Pa[:n, :n] = P
-        P_new = np.dot(np.dot(M, Pa), M.T)
-        P_new = P_new + P_new.T   # not +=: an in-place add of its own transpose makes numpy copy first
-        P_new *= 0.5
-        return xs, P_new
+        M.put(self._m_idx, vals)
+        np.multiply(P, 0.5, out=self._half_P)
+        half = np.dot(np.dot(M, self._half), self._Mt)
+        return xs, half + half.T

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from mavnav.estimator.predict import Propagator, process_noise_diag, propagate, propagate_state_and_jacobians
 from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler
-from mavnav.estimator.state import BIAS, THESIS
+from mavnav.estimator.state import BIAS, THESIS, StateLayout
 from tests.estimator.helpers import DT, REST_ACCEL, G, numeric_jacobian, random_state
 
 LAYOUTS = [THESIS, BIAS]
@@ -52,6 +52,32 @@ def test_propagator_equals_the_plain_function(layout):
         np.testing.assert_allclose(xs, x_ref, rtol=0, atol=1e-15)
         np.testing.assert_allclose(P_fast, P_ref, rtol=1e-13, atol=1e-13)
         x, P = x_ref, P_ref
+
+
+def test_constant_states_appended_after_the_model_need_no_new_code():
+    """Six random-walk states after model bias's 16 (the magnetometer's, say): identity rows of A,
+    unit columns of W, their own Q entries; the first 16 states move as in model bias."""
+    rng = np.random.default_rng(11)
+    big = StateLayout("bias+6", 22, True)
+    x = np.concatenate([random_state(rng, 16), rng.normal(size=6)])
+    M = rng.normal(size=(22, 22))
+    P = M @ M.T + np.eye(22)
+    q = np.concatenate([process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, BIAS),
+                        rng.uniform(1e-8, 1e-6, size=6)])
+    gyro, accel = rng.normal(size=3), rng.normal(size=3) + REST_ACCEL
+    x16, A16, W16 = propagate_state_and_jacobians(x[:16], gyro, accel, DT, BIAS)
+    A, W = np.eye(22), np.zeros((22, 18))
+    A[:16, :16], W[:16, :12], W[16:, 12:] = A16, W16, np.eye(6)
+    P_ref = A @ P @ A.T + (W * q) @ W.T
+    prop = Propagator(big)
+    prop.set_noise(q)
+    xs, P_fast = prop.step(x, P, gyro.tolist(), accel.tolist(), DT)
+    np.testing.assert_array_equal(xs[16:], x[16:])
+    np.testing.assert_allclose(xs[:16], x16, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(P_fast, 0.5 * (P_ref + P_ref.T), rtol=1e-13, atol=1e-13)
+    x_plain, P_plain = propagate(x, P, gyro, accel, DT, q, big)
+    np.testing.assert_allclose(P_plain, P_fast, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(x_plain[16:], x[16:])
 
 
 def _run(layout, gyro, accel, seconds, x0=None):
