@@ -99,19 +99,28 @@ class ImuFrontEnd:
                 extra_g = tuple((0.5 * (a - b)) ** 2 for a, b in zip(g, prev[0], strict=True))
                 extra_f = tuple((0.5 * (a - b)) ** 2 for a, b in zip(f, prev[1], strict=True))
             return DeltaImu(t_us, dt_s, g, f, 1, extra_g, extra_f)
-        dth = (g[0] * dt_s, g[1] * dt_s, g[2] * dt_s)
-        dv = (f[0] * dt_s, f[1] * dt_s, f[2] * dt_s)
-        a, u, ap, vp = self._alpha, self._upsilon, self._dth_prev, self._dv_prev
+        gx, gy, gz = g
+        fx, fy, fz = f
+        tx, ty, tz = gx * dt_s, gy * dt_s, gz * dt_s            # Δθ
+        vx, vy, vz = fx * dt_s, fy * dt_s, fz * dt_s            # Δv
+        a0, a1, a2 = self._alpha
+        u0, u1, u2 = self._upsilon
+        p0, p1, p2 = self._dth_prev
+        q0, q1, q2 = self._dv_prev
         # Savage: β += ½ (α_prev + Δθ_prev/6) × Δθ;
         # sculling += ½ (α_prev + Δθ_prev/6) × Δv + ½ (υ_prev + Δv_prev/6) × Δθ
-        ca = tuple(a[i] + ap[i] / 6.0 for i in range(3))
-        cu = tuple(u[i] + vp[i] / 6.0 for i in range(3))
-        c1, c2, c3 = _cross(ca, dth), _cross(ca, dv), _cross(cu, dth)
-        self._beta = tuple(self._beta[i] + 0.5 * c1[i] for i in range(3))
-        self._scul = tuple(self._scul[i] + 0.5 * (c2[i] + c3[i]) for i in range(3))
-        self._alpha = tuple(a[i] + dth[i] for i in range(3))
-        self._upsilon = tuple(u[i] + dv[i] for i in range(3))
-        self._dth_prev, self._dv_prev = dth, dv
+        # (unrolled scalar arithmetic: this runs at the sensor rate)
+        c0, c1, c2 = a0 + p0 / 6.0, a1 + p1 / 6.0, a2 + p2 / 6.0
+        d0, d1, d2 = u0 + q0 / 6.0, u1 + q1 / 6.0, u2 + q2 / 6.0
+        b0, b1, b2 = self._beta
+        self._beta = (b0 + 0.5 * (c1 * tz - c2 * ty), b1 + 0.5 * (c2 * tx - c0 * tz), b2 + 0.5 * (c0 * ty - c1 * tx))
+        s0, s1, s2 = self._scul
+        self._scul = (s0 + 0.5 * ((c1 * vz - c2 * vy) + (d1 * tz - d2 * ty)),
+                      s1 + 0.5 * ((c2 * vx - c0 * vz) + (d2 * tx - d0 * tz)),
+                      s2 + 0.5 * ((c0 * vy - c1 * vx) + (d0 * ty - d1 * tx)))
+        self._alpha = (a0 + tx, a1 + ty, a2 + tz)
+        self._upsilon = (u0 + vx, u1 + vy, u2 + vz)
+        self._dth_prev, self._dv_prev = (tx, ty, tz), (vx, vy, vz)
         self._dt += dt_s
         self._n += 1
         if self._dt + 0.5 * dt_s < self.filter_period_s:

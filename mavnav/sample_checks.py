@@ -27,8 +27,15 @@ def _within(values, limit: float) -> bool:
 
 
 def motion_ok(sample: ImuSample) -> bool:
-    """Gyro and accelerometer finite and physically possible (what predict integrates)."""
-    return _within(sample.gyro_rad_s, GYRO_LIMIT_RAD_S) and _within(sample.accel_m_s2, ACCEL_LIMIT_M_S2)
+    """Gyro and accelerometer finite and physically possible (what predict integrates).
+
+    One chain of comparisons (NaN and ±inf fail every one): this runs at the sensor rate.
+    """
+    gx, gy, gz = sample.gyro_rad_s
+    ax, ay, az = sample.accel_m_s2
+    g, a = GYRO_LIMIT_RAD_S, ACCEL_LIMIT_M_S2
+    return (-g <= gx <= g and -g <= gy <= g and -g <= gz <= g
+            and -a <= ax <= a and -a <= ay <= a and -a <= az <= a)
 
 
 def mag_ok(mag_gauss) -> bool:

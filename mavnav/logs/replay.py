@@ -1,8 +1,9 @@
 """Replay: run the estimator and bridge over recorded sensors as fast as possible.
 
 Sensor messages are read in file order (the order the live run saw them) and turned back into
-driver samples: HIGHRES_IMU → ImuSample, GPS_RAW_INT → GpsFix (validity time from time_usec,
-arrival time from the tlog stamp), DISTANCE_SENSOR → RangeSample. Samples recorded by our own
+driver samples: HIGHRES_IMU → ImuSample (decoded in blocks: mavnav/logs/imu_records.py),
+GPS_RAW_INT → GpsFix (validity time from time_usec, arrival time from the tlog stamp),
+DISTANCE_SENSOR → RangeSample. Samples recorded by our own
 component are snapped back onto the ADIS16407's LSB grid (HIGHRES_IMU holds float32), which
 makes a replay of a mavnav record bit-identical to the live run. The bridge's outputs go to the
 output .tlog with the same timestamps. ``time_usec``/``time_boot_ms`` are sensor time; the tlog
@@ -18,10 +19,9 @@ from pathlib import Path
 
 from mavnav.bridge.app import build_bridge, wmm_declination
 from mavnav.config import Config
-from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.clock import SteppedClock
-from mavnav.drivers.orientation import rotate, rotation_matrix, transpose
-from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.drivers.samples import GpsFix, RangeSample
+from mavnav.logs.imu_records import imu_samples
 from mavnav.logs.read_errors import log_reader
 from mavnav.logs.recorder import RAW_RANGE_ID
 from mavnav.logs.same_file import refuse_overwriting_inputs
@@ -30,36 +30,26 @@ from mavnav.logs.tlog import TlogWriter, read_sensors
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
 
 
-def imu_from_message(msg, on_adis_grid: bool, rotation: str = "NONE") -> ImuSample:
-    """A recorded HIGHRES_IMU as the sample the live run had.
+def with_imu_samples(stream, ours: int, rotation: str, block: int = 4096):
+    """``(stamp, message, ImuSample or None)`` in file order from :func:`read_sensors` with raw
+    HIGHRES_IMU; the samples are decoded ``block`` at a time (:func:`imu_samples`), our own
+    component's snapped back onto the ADIS16407's grid."""
+    pending, payloads, grid = [], [], []
+    for stamp, msg in stream:
+        if msg.get_type() == "HIGHRES_IMU":
+            payloads.append(msg.payload)
+            grid.append(msg.get_srcComponent() == ours)
+        pending.append((stamp, msg))
+        if len(payloads) >= block:
+            yield from _merged(pending, imu_samples(payloads, grid, rotation))
+            pending, payloads, grid = [], [], []
+    yield from _merged(pending, imu_samples(payloads, grid, rotation))
 
-    ``on_adis_grid`` (our own records): snap each value back onto the ADIS16407's LSBs, in the
-    chip's axes (a record holds body-frame float32 values; ``rotation`` is the ``imu.rotation``
-    the live run turned them with), and judge saturation there again, as the driver did.
-    """
-    gyro = (msg.xgyro, msg.ygyro, msg.zgyro)
-    accel = (msg.xacc, msg.yacc, msg.zacc)
-    mag = (msg.xmag, msg.ymag, msg.zmag)
-    pressure = msg.abs_pressure * 100.0
-    temperature = msg.temperature
-    saturated = False
-    if on_adis_grid:
-        c_bs = None if rotation == "NONE" else rotation_matrix(rotation)
-        if c_bs is not None:
-            c_sb = transpose(c_bs)
-            gyro, accel, mag = rotate(c_sb, gyro), rotate(c_sb, accel), rotate(c_sb, mag)
-        g = chip.GYRO_SCALE_RAD_S[300]
-        gyro = tuple(round(v / g) * g for v in gyro)
-        accel = tuple(round(v / chip.ACCEL_M_S2_PER_LSB) * chip.ACCEL_M_S2_PER_LSB for v in accel)
-        mag = tuple(round(v / chip.MAG_GAUSS_PER_LSB) * chip.MAG_GAUSS_PER_LSB for v in mag)
-        saturated = chip.is_saturated(gyro, accel, 300)     # the live run coasted through these
-        if c_bs is not None:
-            gyro, accel, mag = rotate(c_bs, gyro), rotate(c_bs, accel), rotate(c_bs, mag)
-        whole = int(pressure // chip.BARO_PA_PER_LSB)
-        frac = round((pressure - whole * chip.BARO_PA_PER_LSB) / (chip.BARO_LOW_PA_PER_LSB / 256.0) / 256) * 256
-        pressure = whole * chip.BARO_PA_PER_LSB + frac * (chip.BARO_LOW_PA_PER_LSB / 256.0)
-        temperature = round((temperature - 25.0) / chip.TEMP_C_PER_LSB) * chip.TEMP_C_PER_LSB + 25.0
-    return ImuSample(msg.time_usec, gyro, accel, mag, pressure, temperature, 5.0, saturated=saturated)
+
+def _merged(pending: list, samples: list):
+    it = iter(samples)
+    for stamp, msg in pending:
+        yield stamp, msg, (next(it) if msg.get_type() == "HIGHRES_IMU" else None)
 
 
 def gps_from_message(msg, rx_t_us: int) -> GpsFix:
@@ -146,7 +136,8 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     result = ReplayResult(imu_rate_hz=config.imu.sample_rate_hz)
     tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
     raw_ranges = False        # a record holds the driver's readings (RAW_RANGE_ID): use only those
-    for n, (stamp, msg) in enumerate(read_sensors(src, others=())):
+    stream = read_sensors(src, others=(), raw=("HIGHRES_IMU",))
+    for n, (stamp, msg, sample) in enumerate(with_imu_samples(stream, ours, config.imu.rotation)):
         kind = msg.get_type()
         if kind not in SENSORS:
             continue
@@ -154,7 +145,6 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
         if sensor_component is not None and component != sensor_component:
             continue
         if kind == "HIGHRES_IMU":
-            sample = imu_from_message(msg, component == ours, config.imu.rotation)
             clock.set_us(max(clock.now_us(), sample.t_us))
             bridge.on_imu(sample)
             result.imu += 1

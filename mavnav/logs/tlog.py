@@ -103,11 +103,14 @@ def _fast_decoders(kinds) -> dict:
 
 
 def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR"),
-                 others=("NAMED_VALUE_FLOAT",)) -> Iterator[tuple[int, object]]:
+                 others=("NAMED_VALUE_FLOAT",), raw=()) -> Iterator[tuple[int, object]]:
     """Fast reader for replay: the fixed-layout sensor messages are unpacked with ``struct``
     directly (pymavlink's per-byte parser is slower than the filter itself); ``others`` go through
     pymavlink; everything else is skipped. CRCs are not checked on this path (the file is our own
-    record or import; :func:`read_tlog` checks them). Stops at a frame cut by a crash."""
+    record or import; :func:`read_tlog` checks them). Stops at a frame cut by a crash.
+
+    ``raw``: kinds (among ``kinds``) yielded undecoded, as a message whose only field ``payload``
+    is the payload zero-padded to its full length, for a caller that decodes a block at once."""
     data = Path(path).read_bytes()
     decoders = _fast_decoders(kinds)
     other_ids = {getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in others}
@@ -133,6 +136,11 @@ def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANC
         if decoder is not None:
             name, unpacker, layout = decoder
             payload = data[i + header:i + header + plen].ljust(unpacker.size, b"\0")[:unpacker.size]
+            component = data[i + 6 if header == 10 else i + 4]
+            if name in raw:
+                yield t_us, FastMessage(name, component, {"payload": payload})
+                i += length
+                continue
             values = unpacker.unpack(payload)
             fields, k = {}, 0
             for field_name, count in layout:
@@ -142,7 +150,7 @@ def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANC
                 else:
                     fields[field_name] = values[k]
                     k += 1
-            yield t_us, FastMessage(name, data[i + 6 if header == 10 else i + 4], fields)
+            yield t_us, FastMessage(name, component, fields)
         elif msg_id in other_ids:
             for msg in mav.parse_buffer(data[i:i + length]) or []:
                 if msg.get_type() != "BAD_DATA":

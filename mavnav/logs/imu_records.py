@@ -1,0 +1,85 @@
+"""Recorded HIGHRES_IMU messages → the driver samples the live run had, decoded in bulk.
+
+Replay reads an 819.2 Hz record: decoding and snapping each message on its own costs more than
+the filter. Here a block of payloads is read with one ``np.frombuffer`` over a structured dtype
+and every per-value step is a numpy element-wise operation written in the same order as the
+scalar arithmetic it replaces (``round(v / lsb) * lsb`` is ``np.round(v / lsb) * lsb``: both
+round half to even; ``a // b`` is ``np.floor_divide``; a 3×3 rotation is three products summed
+left to right), so the samples are bit-identical to a message-by-message decode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavnav.drivers import adis16407 as chip
+from mavnav.drivers.orientation import rotation_matrix, transpose
+from mavnav.drivers.samples import ImuSample
+
+_MSG = mavlink2.MAVLink_highres_imu_message
+_TYPES = {"Q": "<u8", "f": "<f4", "H": "<u2", "B": "u1"}
+HIGHRES_IMU_DTYPE = np.dtype([(name, _TYPES[code]) for name, code in
+                              zip(_MSG.ordered_fieldnames, _MSG.unpacker.format.lstrip("<"), strict=True)])
+PAYLOAD_BYTES = _MSG.unpacker.size      # = HIGHRES_IMU_DTYPE.itemsize (tests/mavnav/logs/test_imu_records.py)
+
+
+def _axes(records: np.ndarray, names: tuple[str, str, str]) -> np.ndarray:
+    """(N, 3) float64 of three float32 fields (exact: every float32 is a float64)."""
+    return np.stack([records[name].astype(np.float64) for name in names], axis=1)
+
+
+def _rotate(c, v: np.ndarray) -> np.ndarray:
+    """``c @ v`` row by row, as :func:`mavnav.drivers.orientation.rotate` sums it."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return np.stack([r0 * x + r1 * y + r2 * z for r0, r1, r2 in c], axis=1)
+
+
+def _snap(values: np.ndarray, lsb: float) -> np.ndarray:
+    return np.round(values / lsb) * lsb
+
+
+def imu_samples(payloads: list[bytes], on_adis_grid: list[bool], rotation: str = "NONE") -> list[ImuSample]:
+    """The samples of a block of HIGHRES_IMU payloads (each padded to :data:`PAYLOAD_BYTES`).
+
+    ``on_adis_grid[i]`` (our own records): snap each value back onto the ADIS16407's LSBs, in
+    the chip's axes (a record holds body-frame float32 values; ``rotation`` is the
+    ``imu.rotation`` the live run turned them with), and judge saturation there again, as the
+    driver did. Other records are taken as they are, unsaturated.
+    """
+    if not payloads:
+        return []
+    rec = np.frombuffer(b"".join(payloads), dtype=HIGHRES_IMU_DTYPE)
+    gyro = _axes(rec, ("xgyro", "ygyro", "zgyro"))
+    accel = _axes(rec, ("xacc", "yacc", "zacc"))
+    mag = _axes(rec, ("xmag", "ymag", "zmag"))
+    pressure = rec["abs_pressure"].astype(np.float64) * 100.0
+    temperature = rec["temperature"].astype(np.float64)
+    saturated = np.zeros(len(rec), dtype=bool)
+    grid = np.asarray(on_adis_grid, dtype=bool)
+    if grid.any():
+        c_bs = None if rotation == "NONE" else rotation_matrix(rotation)
+        g_s, a_s, m_s = gyro, accel, mag
+        if c_bs is not None:
+            c_sb = transpose(c_bs)
+            g_s, a_s, m_s = _rotate(c_sb, g_s), _rotate(c_sb, a_s), _rotate(c_sb, m_s)
+        g_s = _snap(g_s, chip.GYRO_SCALE_RAD_S[300])
+        a_s = _snap(a_s, chip.ACCEL_M_S2_PER_LSB)
+        m_s = _snap(m_s, chip.MAG_GAUSS_PER_LSB)
+        gyro_limit = chip.GYRO_FULL_SCALE_RAD_S[300] - chip.GYRO_SCALE_RAD_S[300]   # chip.is_saturated's
+        accel_limit = chip.ACCEL_FULL_SCALE_M_S2 - chip.ACCEL_M_S2_PER_LSB
+        sat = (np.abs(g_s).max(axis=1) >= gyro_limit) | (np.abs(a_s).max(axis=1) >= accel_limit)
+        if c_bs is not None:
+            g_s, a_s, m_s = _rotate(c_bs, g_s), _rotate(c_bs, a_s), _rotate(c_bs, m_s)
+        baro, low = chip.BARO_PA_PER_LSB, chip.BARO_LOW_PA_PER_LSB / 256.0
+        whole = np.floor_divide(pressure, baro)
+        frac = np.round((pressure - whole * baro) / low / 256) * 256
+        p_s = whole * baro + frac * low
+        t_s = np.round((temperature - 25.0) / chip.TEMP_C_PER_LSB) * chip.TEMP_C_PER_LSB + 25.0
+        col = grid[:, None]
+        gyro, accel, mag = np.where(col, g_s, gyro), np.where(col, a_s, accel), np.where(col, m_s, mag)
+        pressure, temperature = np.where(grid, p_s, pressure), np.where(grid, t_s, temperature)
+        saturated = grid & sat
+    return [ImuSample(t, g, a, m, p, c, 5.0, saturated=s) for t, g, a, m, p, c, s in
+            zip(rec["time_usec"].tolist(), map(tuple, gyro.tolist()), map(tuple, accel.tolist()),
+                map(tuple, mag.tolist()), pressure.tolist(), temperature.tolist(), saturated.tolist(), strict=True)]
