@@ -2,7 +2,8 @@
 
 Records a SITL run (``--scenario``, ``--seconds``) with ``mavnav sitl --record``, then times
 ``mavnav.logs.replay.replay`` over it (the estimator, the bridge's outputs and the .tlog writer
-included) and checks the replay is bit-identical to the live run. Goal: ≥ 50× real time.
+included) and checks the replay is bit-identical to the live run. Goal (issue 16): ≥ 200× real time.
+A fourth replay runs under cProfile and its largest own-time entries are listed.
 
     python benchmarks/replay_speed.py [--scenario box] [--seconds 60] [--out benchmarks/replay_speed.md]
 """
@@ -10,6 +11,9 @@ included) and checks the replay is bit-identical to the live run. Goal: ≥ 50×
 from __future__ import annotations
 
 import argparse
+import cProfile
+import os
+import pstats
 import sys
 import tempfile
 import time
@@ -44,6 +48,11 @@ def main() -> int:
         result = replay(config, live, tmp / f"out{k}.tlog")
         runs.append(time.perf_counter() - t0)
     wall = min(runs)
+    profiler = cProfile.Profile()
+    profiler.runcall(replay, config, live, tmp / "profiled.tlog")
+    stats = pstats.Stats(profiler).stats
+    total = sum(entry[2] for entry in stats.values())
+    top = sorted(stats.items(), key=lambda item: -item[1][2])[:8]
 
     def odometry(path):
         return [bytes(m.get_msgbuf()[10:]) for _, m in read_tlog(path)
@@ -56,10 +65,21 @@ def main() -> int:
         "| record | IMU samples | size MB | replay s (best of 3) | × real time | goal | bit-identical |",
         "|---|---|---|---|---|---|---|",
         f"| {args.scenario} {args.seconds:g} s at 819.2 Hz | {result.imu} | {live.stat().st_size / 1e6:.1f} | "
-        f"{wall:.2f} | {speed:.1f} | ≥ 50 ({'met' if speed >= 50 else 'missed'}) | {identical} |",
+        f"{wall:.2f} | {speed:.1f} | ≥ 200 ({'met' if speed >= 200 else 'missed'}) | {identical} |",
         "",
-        "Per IMU sample the replay decodes one HIGHRES_IMU (struct, not pymavlink's parser), runs the predict and "
-        "the pipeline, and at 30 + 50 Hz builds and writes ODOMETRY and ATTITUDE_QUATERNION.",
+        f"Load average (1, 5, 15 min) after the runs: {', '.join(f'{v:.2f}' for v in os.getloadavg())} "
+        "(2 cores, shared).",
+        "",
+        "Largest own time under cProfile (the profiler inflates small calls):",
+        "",
+        "| function | calls | own s | share |",
+        "|---|---|---|---|",
+        *[f"| {Path(f).parent.name}/{Path(f).name}:{line} {name} | {st[1]} | {st[2]:.3f} | {st[2] / total:.0%} |"
+          for (f, line, name), st in top],
+        "",
+        "HIGHRES_IMU records are decoded 4096 at a time with numpy (mavnav/logs/imu_records.py); each sample then "
+        "goes through the bridge and the pipeline one by one as in the live run (checks, the delta-angle front end; "
+        "model bias predicts at 204.8 Hz), and at 30 + 50 Hz ODOMETRY and ATTITUDE_QUATERNION are built and written.",
     ]
     return emit(lines, args.out)
 
