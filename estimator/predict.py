@@ -193,6 +193,17 @@ class Propagator:
         self._diag_q = (range(n, n + m), range(n, n + m))
         self._m_idx = _m_indices(n, m, layout.has_bias)
 
+    # The views above must survive copy.deepcopy and pickle (the parameter rollback copies the live
+    # pipeline): a copied view is an independent array, so _Mt would stop following M and _half_P would
+    # no longer feed the product. They are left out of the state and made again from the copies.
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in ("_Mt", "_half_P")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._Mt = self._M.T
+        self._half_P = self._half[:self._n, :self._n]
+
     def set_noise(self, q_diag: np.ndarray) -> None:
         """Load Q's diagonal (change it whenever dt or the noise parameters change)."""
         self._half[self._diag_q] = 0.5 * np.asarray(q_diag, dtype=float)

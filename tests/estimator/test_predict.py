@@ -1,3 +1,4 @@
+import copy
 import math
 
 import numpy as np
@@ -52,6 +53,26 @@ def test_propagator_equals_the_plain_function(layout):
         np.testing.assert_allclose(xs, x_ref, rtol=0, atol=1e-15)
         np.testing.assert_allclose(P_fast, P_ref, rtol=1e-13, atol=1e-13)
         x, P = x_ref, P_ref
+
+
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+def test_a_copied_propagator_predicts_what_the_original_does(layout):
+    """The parameter rollback deep-copies the live pipeline; the copy's work-matrix views must still
+    follow their arrays (a copied numpy view is an independent array)."""
+    rng = np.random.default_rng(11)
+    x = random_state(rng, layout.size)
+    P = np.eye(layout.size)
+    prop = Propagator(layout)
+    prop.set_noise(process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, layout))
+    prop.step(x, P, [0.1, 0.2, 0.3], REST_ACCEL.tolist(), DT)       # the copy starts from a used one
+    twin = copy.deepcopy(prop)
+    for _ in range(3):
+        gyro, accel = rng.normal(size=3).tolist(), (rng.normal(size=3) + REST_ACCEL).tolist()
+        xs, P_new = prop.step(x, P, gyro, accel, DT)
+        xs_twin, P_twin = twin.step(x, P, gyro, accel, DT)
+        assert xs_twin == xs
+        np.testing.assert_array_equal(P_twin, P_new)
+        x, P = np.array(xs), P_new
 
 
 def test_constant_states_appended_after_the_model_need_no_new_code():
