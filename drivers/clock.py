@@ -26,6 +26,10 @@ class MonotonicClock:
     def now_us(self) -> int:
         return time.monotonic_ns() // 1000
 
+    def now_ns(self) -> int:
+        """The same clock in ns (a free-running fake compares it with a kernel timer's edges)."""
+        return time.monotonic_ns()
+
     def sleep_until_us(self, t_us: int) -> None:
         """Sleep until the clock reads ``t_us`` (returns at once if it is already past)."""
         delay_s = (t_us - self.now_us()) / 1e6

@@ -58,6 +58,7 @@ Policy (the thesis's, extended for model ``bias``):
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -353,13 +354,13 @@ class Pipeline:
         pressure = float(np.mean(pressures)) if pressures else 0.0
         # the median of the sonar readings during alignment: one spike must not set the ground
         recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
-        height = float(np.median(recent)) if recent else 0.0
+        height = float(statistics.median(recent)) if recent else 0.0
         pos = np.array([0.0, 0.0, -height])
         origin_from_fix = False
         if self._gps:
             # the median of the fixes during alignment: one outlier must not set the origin
             window = [f for f in self._gps if f.rx_t_us >= recent_start_us] or self._gps[-1:]
-            lat, lon, h = (float(np.median([getattr(f, key) for f in window]))
+            lat, lon, h = (float(statistics.median([getattr(f, key) for f in window]))
                            for key in ("lat_deg", "lon_deg", "height_m"))
             origin_from_fix = self.origin is None
             if origin_from_fix:

@@ -1,18 +1,21 @@
 """``mavnav sitl --realtime``: the simulated vehicle on the wall clock, so a stall is a stall.
 
-The world (truth, sensor models, fake devices) and the fake autopilot run in their own thread on
-``time.monotonic_ns`` (:class:`mavnav.drivers.clock.MonotonicClock`); the bridge runs on its own
-event loop on the same clock, in the calling thread, and reads each IMU sample on the fake
-ADIS16407's DIO1 data-ready line (a fake gpiod request), exactly as ``mavnav run`` reads the chip.
-Nothing is stepped: if the bridge's loop stalls, the fake latches its next samples anyway and
-counts the ones overwritten unread (``world.imu.unread``), and ODOMETRY is late at the receiver.
+The fake ADIS16407 runs free on the chip's own clock (:meth:`FakeAdis16407.run_free`): no thread
+latches its samples; at each SPI frame it works out from ``time.monotonic_ns`` which 819.2 Hz
+sample is in its registers now, and its DIO1 line is a kernel timer on the same schedule
+(:class:`mavnav.sitl.devices.timer_line.TimerLineRequest`). So the samples lost are counted by
+the fake at the register level (latched, then overwritten unread) and nothing but the bridge
+being late can lose one: not the GIL handing over to a simulator thread, not a late simulator.
 
-The IMU samples (truth and error models) are computed before the run starts and the world's
-thread only latches them on time, so the simulator's own cost does not blur the bridge's timing.
-Measured here for the load tests and benchmarks: the loop latency (from the oldest pending
-data-ready edge's stamp to the callback that reads it, µs, as the Navigator measures it on a
-real chip too), the bridge thread's CPU time, and the errors versus truth
-(sampled at 10 Hz in the world's thread, so they cost the bridge nothing).
+The rest of the world — GPS fixes at 10 Hz, the sonar's range at 100 Hz, the fake autopilot on
+its pty, the errors versus truth at 10 Hz — runs in one thread of its own on the same clock.
+The IMU samples (truth and error models, ≈ 0.2 ms each in Python) are computed before the run,
+as a function of the sample index, since the world is open loop.
+
+The bridge runs on its own event loop in the calling thread and reads each sample on the DIO1
+edge, exactly as ``mavnav run`` reads the chip. Measured for the load tests and benchmarks: the
+loop latency (from the oldest pending edge's stamp to the callback that reads it, µs, as the
+Navigator measures it on a real chip), the bridge thread's CPU time, and the errors versus truth.
 """
 
 from __future__ import annotations
@@ -24,27 +27,23 @@ from mavnav.bridge.loop import EventLoop, RealWaiter
 from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
 from mavnav.drivers.clock import MonotonicClock, thread_cpu_us
+from mavnav.sitl.devices.timer_line import TimerLineRequest
 from mavnav.sitl.runner import ErrorLog, SimulatedVehicle, SitlOptions, sample_errors
+
+START_DELAY_NS = 20_000_000     # the chip's first sample, after the threads are up
 
 
 class RealtimeSitl(SimulatedVehicle):
-    """The same parts as :class:`mavnav.sitl.runner.SitlRun`, on real time in two threads."""
+    """The same parts as :class:`mavnav.sitl.runner.SitlRun`, on real time: a free-running IMU,
+    the rest of the world in one thread, the bridge in the calling thread."""
 
     def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
-        super().__init__(config, options, MonotonicClock(), data_ready=True)
+        super().__init__(config, options, MonotonicClock(), data_ready=TimerLineRequest())
         c = config
         self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
-        self._imu_period_us = 1e6 / self.world.imu_model.errors.rate_hz
+        self._imu_period_ns = round(self.world.imu.sample_period_us * 1000)
         self._imu_samples = self._precompute_imu(self.duration_s + 1.0)
-        self.world.restart_time()
-        t0 = self.clock.now_us()
-        self.world_loop.every(self._imu_period_us, self._latch_imu, t0, priority=1)
-        self.world_loop.every(1e6 / self.world.gps_model.errors.rate_hz, self.world.update_gps, t0, priority=1)
-        self.world_loop.every(10_000, self.world.update_sonar, t0, priority=1)
-        if self.autopilot is not None:
-            self.autopilot.attach(self.world_loop)
         self.errors = ErrorLog()
-        self.world_loop.every(100_000, lambda: sample_errors(self.bridge.ekf, self.world, self.errors), priority=8)
         self.loop = EventLoop(self.clock, RealWaiter(self.clock))
         self.navigator = Navigator(self.bridge, self.loop, self.imu, self.gps, self.sonar, c.imu.sample_rate_hz,
                                    c.mavlink.status_rate_hz, 1.0 if options.status else 0.0, out)
@@ -53,26 +52,33 @@ class RealtimeSitl(SimulatedVehicle):
         self.wall_us = 0
 
     def _precompute_imu(self, seconds: float) -> list:
-        """(gyro, accel, mag, pressure) for every IMU sample of the run, computed before it.
-
-        The world is open loop (the truth does not depend on the estimate), so the costly part of
-        a sample — the trajectory and the error models, ≈ 0.2 ms in Python — is done ahead, and the
-        world's thread only latches on time (≈ 0.03 ms), as a chip on its own clock would."""
-        n = int(seconds * 1e6 / self._imu_period_us) + 1
+        """(gyro, accel, mag, pressure) of every IMU sample of the run, by index, computed before it."""
+        n = int(seconds * 1e9 / self._imu_period_ns) + 1
         out = []
         for k in range(n):
-            truth = self.trajectory.state(k * self._imu_period_us / 1e6)
+            truth = self.trajectory.state(k * self._imu_period_ns / 1e9)
             gyro, accel, mag, pressure = self.world.imu_model.sample(truth)
             out.append((tuple(map(float, gyro)), tuple(map(float, accel)), tuple(map(float, mag)), float(pressure)))
         return out
 
-    def _latch_imu(self) -> None:
-        k = min(len(self._imu_samples) - 1, round(self.world.t_s() * 1e6 / self._imu_period_us))
-        self.world.imu.latch(*self._imu_samples[k], 30.0, 5.0)   # the sonar computes its own truth
+    def _sample_at(self, k: int) -> tuple:
+        return self._imu_samples[min(k, len(self._imu_samples) - 1)]
+
+    def _start_world(self, start_us: int) -> None:
+        w = self.world_loop
+        w.every(1e6 / self.world.gps_model.errors.rate_hz, self.world.update_gps, start_us, priority=1)
+        w.every(10_000, self.world.update_sonar, start_us, priority=1)
+        if self.autopilot is not None:
+            w.every(5_000, self.autopilot.pump, start_us, priority=4)
+        w.every(100_000, lambda: sample_errors(self.bridge.ekf, self.world, self.errors), start_us, priority=8)
 
     def run(self) -> dict[str, tuple[float, float]]:
+        start_ns = self.clock.now_ns() + START_DELAY_NS
+        self.world.restart_time(start_ns // 1000)          # scenario time 0: the chip's first sample
+        self.world.imu.run_free(start_ns, self._sample_at, self.clock.now_ns)
+        self._start_world(start_ns // 1000)
         start = self.clock.now_us()
-        end = start + round(self.duration_s * 1e6)
+        end = start_ns // 1000 + round(self.duration_s * 1e6)
         world = threading.Thread(target=self.world_loop.run, kwargs={"until_us": end + 50_000}, name="sitl-world",
                                  daemon=True)
         world.start()
@@ -82,9 +88,12 @@ class RealtimeSitl(SimulatedVehicle):
         finally:
             self.bridge_cpu_us = thread_cpu_us() - cpu0
             self.wall_us = self.clock.now_us() - start
+            # a sample is lost once the next one overwrote it: judge the last ones two periods back
+            self.world.imu.catch_up(self.clock.now_ns() - 2 * self._imu_period_ns)
             self.world_loop.stop()
             world.join(5.0)
         return self.errors.table()
+
 
 def timing_summary(sim: RealtimeSitl) -> str:
     """One line: samples lost by the fake's count, loop latency, the bridge thread's CPU share."""

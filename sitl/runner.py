@@ -32,7 +32,6 @@ from mavnav.estimator.geodesy import GeoOrigin
 from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.magnetic import EarthField
 from mavnav.sitl.autopilot import FakeAutopilot
-from mavnav.sitl.devices.gpio import FakeLineRequest
 from mavnav.sitl.devices.ls20031 import FakeSerialLink
 from mavnav.sitl.sensors import scenario_errors
 from mavnav.sitl.trajectory import GPS_OUTAGES, scenario
@@ -117,11 +116,12 @@ class SimulatedVehicle:
     """What both SITL modes build: the world with its fakes, the fake autopilot, the links, the
     bridge and the real drivers, on ``clock`` (stepped here, the wall clock in --realtime).
 
-    ``data_ready``: give the fake ADIS16407 a DIO1 line (a fake gpiod request) and the driver the
-    :class:`mavnav.drivers.linux.GpioDataReady` on it, so the loop reads on its edges.
+    ``data_ready``: a fake gpiod line request (:class:`mavnav.sitl.devices.gpio.FakeLineRequest`,
+    :class:`mavnav.sitl.devices.timer_line.TimerLineRequest`) to be the fake ADIS16407's DIO1 line,
+    the driver reading it through :class:`mavnav.drivers.linux.GpioDataReady`; None: the driver polls.
     """
 
-    def __init__(self, config: Config, options: SitlOptions, clock, data_ready: bool = False) -> None:
+    def __init__(self, config: Config, options: SitlOptions, clock, data_ready=None) -> None:
         self.config, self.options, self.clock = config, options, clock
         self.trajectory = scenario(options.scenario)
         s = config.sitl
@@ -145,9 +145,9 @@ class SimulatedVehicle:
         self.world.gps_antenna_frd_m = np.array(c.gps.antenna_offset_m if options.gps_antenna_m is None
                                                 else options.gps_antenna_m, dtype=float)
         self.data_ready = None
-        if data_ready:
-            self.world.imu.data_ready = FakeLineRequest(self.clock)
-            self.data_ready = GpioDataReady(self.world.imu.data_ready)
+        if data_ready is not None:
+            self.world.imu.data_ready = data_ready
+            self.data_ready = GpioDataReady(data_ready)
         self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation, self.data_ready)
         self.imu.start()                         # PROD_ID, reset (300 ms: stepped, or slept in --realtime), config
         self.gps_link = FakeSerialLink(self.world.gps)

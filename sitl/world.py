@@ -43,9 +43,9 @@ class World:
         self.gps_antenna_frd_m = np.zeros(3)   # where the antenna sits on the vehicle (body FRD, m)
         self.last_truth: TruthState | None = None
 
-    def restart_time(self) -> None:
-        """Scenario time 0 is now (when the drivers are ready, after the IMU's reset wait)."""
-        self._t0_us = self.clock.now_us()
+    def restart_time(self, t0_us: int | None = None) -> None:
+        """Scenario time 0 is ``t0_us`` (default now: when the drivers are ready, after the IMU's reset wait)."""
+        self._t0_us = self.clock.now_us() if t0_us is None else t0_us
 
     def t_s(self) -> float:
         return (self.clock.now_us() - self._t0_us) / 1e6

@@ -6,9 +6,14 @@ GLOB_CMD with a 300 ms busy time, ND/EA flags on the output words (ND cleared by
 register), DIAG_STAT. Strict like the wire: a frame during reset, a wrong SPI mode or clock,
 an odd or unknown address, or a write to a read-only register raises BusProtocolError.
 
-The caller (SITL, tests) supplies the physical values with :meth:`latch`, once per internal
-sample; the encoder mirrors the driver's decoder (same register map, quantised to the LSB and
-saturated at full scale). The physics arrive in the vehicle's body axes; ``mounting`` (an ArduPilot
+The caller supplies the physical values either with :meth:`latch`, once per internal sample (the
+stepped SITL's world timer, tests), or — free-running, :meth:`run_free` (``--realtime``) — as a
+function of the sample index: then no thread latches anything; at each SPI frame the chip works
+out from the clock which sample its oscillator has latched by now (sample k at start + k·period)
+and counts the ones overwritten unread since the last frame, so a stalled reader shows lost
+samples and nothing else (not a late simulator) can. Its DIO1 line is then a kernel timer on the
+same start and period (:class:`mavnav.sitl.devices.timer_line.TimerLineRequest`). The encoder
+mirrors the driver's decoder (same register map, quantised to the LSB and saturated at full scale). The physics arrive in the vehicle's body axes; ``mounting`` (an ArduPilot
 rotation name) says how the chip is turned on the vehicle, so the registers hold the readings in
 the chip's own axes, as a rotated board would. Gyro and accelerometer clip at the measurement
 range (±350 °/s at the 300 °/s setting, ±18 g), as the sensing elements do, before quantisation.
@@ -49,7 +54,8 @@ class FakeAdis16407:
         self.latched = 0
         self.last_latch_us = 0
         self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
-        self.bunched = 0                 # overwritten unread less than half a period after they were latched
+        self._free = None                # run_free: (start ns, period ns, sample_at, now_ns)
+        self._k = -1                     # run_free: index of the sample in the output registers
         self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
         self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
 
@@ -90,6 +96,8 @@ class FakeAdis16407:
             return 0xFFFF
         if self._clock.now_us() < self._busy_until_us:
             raise BusProtocolError("ADIS16407: SPI frame during start-up or reset (wait 300 ms)")
+        if self._free is not None:
+            self.catch_up()
         self.frames += 1
         out, self._pending = self._pending, 0
         address = (word >> 8) & 0x7F
@@ -127,20 +135,50 @@ class FakeAdis16407:
         self._regs[word_address] = (old & 0xFF00) | byte if address % 2 == 0 else (old & 0x00FF) | (byte << 8)
 
     # -- physics in -------------------------------------------------------------------------------
+    def run_free(self, start_ns: int, sample_at, now_ns) -> None:
+        """Latch on the chip's own clock from ``start_ns``: sample k at ``start_ns + k·period``.
+
+        ``sample_at(k)`` gives (gyro rad/s, accel m/s², mag gauss, pressure Pa) in body axes;
+        ``now_ns()`` reads the clock the data-ready timer runs on (CLOCK_MONOTONIC). The DIO1 line,
+        if set and enabled in MSC_CTRL, is armed on the same start and period."""
+        period_ns = round(self.sample_period_us * 1000)
+        self._free = (start_ns, period_ns, sample_at, now_ns)
+        self._k = -1
+        msc = self._regs[chip.MSC_CTRL]
+        if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:
+            self.data_ready.arm(start_ns, period_ns)
+
+    def catch_up(self, at_ns: int | None = None) -> None:
+        """Free-running: bring the registers to the sample latched by ``at_ns`` (default: now),
+        counting the ones latched and overwritten with no frame in between as unread."""
+        start_ns, period_ns, sample_at, now_ns = self._free
+        t = now_ns() if at_ns is None else at_ns
+        k = (t - start_ns) // period_ns
+        if k <= self._k:
+            return
+        if self._k >= 0:
+            self.unread += k - self._k - 1 + (1 if self._regs[chip.XGYRO_OUT] & chip.ND_BIT else 0)
+        self.latched += k - self._k
+        self._k = k
+        self.last_latch_us = (start_ns + k * period_ns) // 1000
+        self._store(*sample_at(k), 30.0, 5.0)
+
     def latch(self, gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa: float, temperature_c: float = 25.0,
               supply_v: float = 5.0) -> None:
-        """Latch one internal sample into the output registers and set ND on each."""
-        regs = self._regs_by_range[self.gyro_range_dps]
+        """Latch one internal sample into the output registers, set ND on each, raise DIO1."""
         self.latched += 1
-        now = self._clock.now_us()
         if self._regs[chip.XGYRO_OUT] & chip.ND_BIT:
-            # overwritten unread: lost by the reader if it had half a period to read it; a latch
-            # that came early (a late simulator catching up) is the simulator's fault, counted apart
-            if now - self.last_latch_us >= 0.5 * self.sample_period_us:
-                self.unread += 1
-            else:
-                self.bunched += 1
-        self.last_latch_us = now
+            self.unread += 1                 # overwritten before the reader got it
+        self.last_latch_us = self._clock.now_us()
+        self._store(gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa, temperature_c, supply_v)
+        msc = self._regs[chip.MSC_CTRL]
+        if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:   # enabled, high, DIO1
+            self.data_ready.rising_edge()
+
+    def _store(self, gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa: float, temperature_c: float,
+               supply_v: float) -> None:
+        """Encode one sample into the output registers with ND set (the chip's latch)."""
+        regs = self._regs_by_range[self.gyro_range_dps]
         if self._c_sb is not None:
             gyro_rad_s, accel_m_s2, mag_gauss = (rotate(self._c_sb, tuple(v)) for v in (gyro_rad_s, accel_m_s2,
                                                                                          mag_gauss))
@@ -159,9 +197,6 @@ class FakeAdis16407:
         out[chip.BARO_OUTL] = baro_lo
         if self.alarm_bits:
             self._regs[chip.DIAG_STAT] |= self.alarm_bits
-        msc = self._regs[chip.MSC_CTRL]
-        if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:   # enabled, high, DIO1
-            self.data_ready.rising_edge()
 
 
 @functools.lru_cache(maxsize=4)

@@ -119,9 +119,7 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
     config = load_config(config_copy(tmp, replace))
     sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False))
     if case == "autopilot-not-drained":
-        sim.autopilot.pump = lambda: None         # attached by name at construction: replace the timer's target
-        sim.world_loop._timers = [(*t[:5], sim.autopilot.pump if getattr(t[5], "__name__", "") == "pump" else t[5])
-                                  for t in sim.world_loop._timers]
+        sim.autopilot.pump = lambda: None         # its timer is set up when the run starts: it never reads
     if stall_ms > 0:
         read_link = sim.navigator.read_link
 
@@ -149,7 +147,8 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
     lat = np.frombuffer(sim.latency_us, dtype=np.int64) if len(sim.latency_us) else np.zeros(1, dtype=np.int64)
     fake = sim.world.imu
     return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_latched": fake.latched,
-            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu, "imu_bunched": fake.bunched,
+            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu,
+            "edge_overflows": fake.data_ready.overflows,
             "world_overruns": sim.world_loop.overruns, "latency_p50_us": float(np.percentile(lat, 50)),
             "latency_p99_us": float(np.percentile(lat, 99)), "latency_max_us": int(lat.max()),
             "odometry_hz": odometry, "bridge_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),

@@ -11,6 +11,7 @@ import math
 
 import pytest
 
+from mavnav.sitl.devices.timer_line import EVENT_BUFFER
 from tests.reliability.realtime_load import CASES, LIMITS, failures, realtime_load
 
 
@@ -28,10 +29,10 @@ def test_a_30_ms_stall_in_every_link_read_breaks_the_limits(tmp_path):
     broken = failures(r)
     # every link read (HEARTBEAT at least once a second) holds the loop 30 ms: ~25 samples each
     assert any("lost" in f for f in broken) and r["imu_lost"] > 100
-    # the stall shows in the worst loop latency; whether it also reaches the p99 depends on how many
-    # link reads there are (a sample latched during a stall is mostly lost, not late): after the merge
-    # with the fake autopilot profiles ~27 reads in 4 s left the p99 at 0.35 ms while 218 samples were lost
-    assert r["latency_max_us"] > 25_000 and r["latency_max_us"] > 10 * LIMITS["latency_p99_us"]
+    # the stall shows in the worst loop latency, as far as the line can tell: like the kernel's gpiod
+    # event buffer the fake keeps the newest 16 edges, so a 30 ms stall reads as ≈ 15 periods (18 ms)
+    # late; whether it also reaches the p99 depends on how many link reads there are
+    assert r["latency_max_us"] > (EVENT_BUFFER - 2) * 1220 and r["latency_max_us"] > 5 * LIMITS["latency_p99_us"]
 
 
 @pytest.mark.soak
