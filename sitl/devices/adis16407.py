@@ -14,8 +14,9 @@ and counts the ones overwritten unread since the last frame, so a stalled reader
 samples and nothing else (not a late simulator) can. Its DIO1 line is then a kernel timer on the
 same start and period (:class:`mavnav.sitl.devices.timer_line.TimerLineRequest`). The encoder
 mirrors the driver's decoder (same register map, quantised to the LSB and saturated at full scale).
-The physics arrive in the vehicle's body axes; ``mounting`` (an ArduPilot rotation name) says how the chip is turned on the vehicle, so the registers hold the readings in
-the chip's own axes, as a rotated board would. Gyro and accelerometer clip at the measurement
+The physics arrive in the vehicle's body axes; ``mounting`` (an ArduPilot rotation name) says
+how the chip is turned on the vehicle, so the registers hold the readings in the chip's own
+axes, as a rotated board would. Gyro and accelerometer clip at the measurement
 range (±350 °/s at the 300 °/s setting, ±18 g), as the sensing elements do, before quantisation.
 """
 
