@@ -51,15 +51,29 @@ class QueuedPort:
             return 0
 
     def flush(self) -> None:
-        """Send as much of the queue as the port takes now."""
-        while self._units:
-            unit = self._units[0]
-            n = self._raw_write(unit)
+        """Send as much of the queue as the port takes now, in one write (one syscall per loop
+        rather than one per frame: a pty or UART write costs ≈ 20–150 µs)."""
+        units = self._units
+        while units:
+            data = units[0] if len(units) == 1 else memoryview(b"".join(units))
+            n = self._raw_write(data)
             self.stats.queued_bytes -= n
-            if n < len(unit):
-                self._units[0] = unit[n:]
+            while units and n >= len(units[0]):
+                n -= len(units.popleft())
+            if units and n:
+                units[0] = units[0][n:]        # the rest of a partly sent unit goes first next time
+            if units:
                 return
-            self._units.popleft()
+
+    def defer(self, data: bytes) -> int:
+        """Queue ``data`` as one unit for the next :meth:`flush`; 0 if it does not fit (dropped)."""
+        if self.stats.queued_bytes + len(data) > self._limit:
+            self.stats.dropped_writes += 1
+            self.stats.dropped_bytes += len(data)
+            return 0
+        self._units.append(memoryview(data))
+        self.stats.queued_bytes += len(data)
+        return len(data)
 
     def write(self, data: bytes) -> int:
         """Queue ``data`` as one unit and send what the port takes; 0 if it was dropped."""

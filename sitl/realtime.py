@@ -20,10 +20,12 @@ Navigator measures it on a real chip), the bridge thread's CPU time, and the err
 
 from __future__ import annotations
 
+import sys
 import threading
 from array import array
 
 from mavnav.bridge.loop import EventLoop, RealWaiter
+from mavnav.bridge.rt_priority import set_normal_priority, set_rt_priority
 from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
 from mavnav.drivers.clock import MonotonicClock, thread_cpu_us
@@ -31,6 +33,10 @@ from mavnav.sitl.devices.timer_line import TimerLineRequest
 from mavnav.sitl.runner import ErrorLog, SimulatedVehicle, SitlOptions, sample_errors
 
 START_DELAY_NS = 20_000_000     # the chip's first sample, after the threads are up
+# The world's thread shares the GIL with the bridge (on a vehicle the bridge is alone in its
+# process): a thread that wants the GIL waits up to the switch interval (5 ms by default, four IMU
+# periods) for the holder to let go. During a run the interval is 0.25 ms, then restored.
+SWITCH_INTERVAL_S = 0.00025
 
 
 class RealtimeSitl(SimulatedVehicle):
@@ -50,6 +56,7 @@ class RealtimeSitl(SimulatedVehicle):
         self.latency_us = self.navigator.latency_log = array("q")   # oldest pending edge → its callback
         self.bridge_cpu_us = 0
         self.wall_us = 0
+        self.rt_refused = ""          # why --rt-priority could not be set ("" if it was, or was not asked)
 
     def _precompute_imu(self, seconds: float) -> list:
         """(gyro, accel, mag, pressure) of every IMU sample of the run, by index, computed before it."""
@@ -81,13 +88,19 @@ class RealtimeSitl(SimulatedVehicle):
         end = start_ns // 1000 + round(self.duration_s * 1e6)
         world = threading.Thread(target=self.world_loop.run, kwargs={"until_us": end + 50_000}, name="sitl-world",
                                  daemon=True)
-        world.start()
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        world.start()                                      # before the priority: it keeps the normal one
+        self.rt_refused = set_rt_priority(self.options.rt_priority)
         cpu0 = thread_cpu_us()
         try:
             self.loop.run(until_us=end)
         finally:
             self.bridge_cpu_us = thread_cpu_us() - cpu0
             self.wall_us = self.clock.now_us() - start
+            if self.options.rt_priority:
+                set_normal_priority()
+            sys.setswitchinterval(switch)
             # a sample is lost once the next one overwrote it: judge the last ones two periods back
             self.world.imu.catch_up(self.clock.now_ns() - 2 * self._imu_period_ns)
             self.world_loop.stop()

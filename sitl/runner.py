@@ -56,6 +56,7 @@ class SitlOptions:
     fake_autopilot: str = ""      # the fake's profile, ardupilot or px4 (empty: as mavlink.profile)
     imu_mounting: str = ""        # how the fake IMU is turned, if not as imu.rotation says (a mistake)
     gps_antenna_m: tuple | None = None   # where the fake antenna is (body FRD), if not gps.antenna_offset_m
+    rt_priority: int = 0          # --realtime: SCHED_FIFO priority of the bridge's loop thread (0: normal)
 
 
 class ErrorLog:

@@ -271,9 +271,12 @@ class Bridge:
         return True
 
     # -- MAVLink in ---------------------------------------------------------------------------------
-    def on_link_data(self, link, data: bytes) -> None:
+    def on_link_data(self, link, data: bytes, max_messages: int | None = None) -> int:
+        """Handle the bytes read from ``link``: at most ``max_messages`` frames decoded (the link's
+        input budget, see mavnav/bridge/input_budget.py). Returns the frames decoded."""
         now = self.clock.now_us()
-        for msg in self.codec.decode(link.name, data):
+        decoded = self.codec.decode(link.name, data, max_messages)
+        for msg in decoded:
             if msg.get_type() == "BAD_DATA":
                 self.stats.bad_frames += 1
                 continue
@@ -300,6 +303,7 @@ class Bridge:
                 entry = self._handlers.get(msg.get_type())
                 if entry is not None and (route.addressed or not entry[1]):
                     self._safely(msg.get_type(), entry[0], msg, link, now)
+        return len(decoded)
 
     def _safely(self, what: str, handler, *args) -> None:
         try:

@@ -56,6 +56,7 @@ class LinkPolicy:
 @dataclass
 class CodecStats:
     refused: dict[str, int] = field(default_factory=dict)   # reason → count (a fixed set of reasons)
+    over_budget: int = 0        # complete frames skipped undecoded: the link's input budget was spent
 
     def count(self, reason: str) -> None:
         self.refused[reason] = self.refused.get(reason, 0) + 1
@@ -140,9 +141,13 @@ class LinkDecoder:
             k = _next_magic(buf, k + 1)
         return False
 
-    def _frames(self, buf: bytearray, commit: bool):
-        """Yield ``(frame bytes, message or None, reason)``; leave an incomplete frame in ``buf``."""
+    def _frames(self, buf: bytearray, commit: bool, limit: int | None = None):
+        """Yield ``(frame bytes, message or None, reason)``; leave an incomplete frame in ``buf``.
+
+        After ``limit`` accepted frames, the complete frames that follow are skipped whole and
+        undecoded (reason "over budget": framing costs little, decoding is the cost)."""
         i = 0
+        accepted = 0
         while i < len(buf):
             start = i
             i = _next_magic(buf, i)
@@ -157,20 +162,30 @@ class LinkDecoder:
                     i += 1              # a bogus length byte: do not wait for it, take the good frame
                     continue
                 break
+            if limit is not None and accepted >= limit:
+                yield b"", None, "over budget"
+                i = end
+                continue
             frame = bytes(buf[i:end])
             msg, reason = self._check(frame, commit)
             if msg is None:
                 yield frame[:1], None, reason
                 i += 1                      # resynchronise one byte on
             else:
+                accepted += 1
                 yield frame, msg, ""
                 i = end
         del buf[:i]
 
-    def feed(self, data: bytes) -> list:
+    def feed(self, data: bytes, max_messages: int | None = None) -> list:
+        """The messages in ``data`` (after what an earlier call left), at most ``max_messages``
+        of them decoded; the complete frames beyond are dropped and counted (``over_budget``)."""
         self._buf += data
         out = []
-        for raw, msg, reason in self._frames(self._buf, commit=True):
+        for raw, msg, reason in self._frames(self._buf, commit=True, limit=max_messages):
+            if reason == "over budget":
+                self._stats.over_budget += 1
+                continue
             if msg is None:
                 if reason != "junk":
                     self._stats.count(reason)
@@ -258,9 +273,10 @@ class Codec:
         _, link_id = self._links.get(link_name, (None, 0))
         return self.signer.sign(bytes(body) + crc.to_bytes(2, "little"), link_id)
 
-    def decode(self, link_name: str, data: bytes) -> list:
-        """Parse bytes from one link; bad or refused frames come back as ``BAD_DATA``, never raise."""
-        return self._decoder(link_name).feed(data)
+    def decode(self, link_name: str, data: bytes, max_messages: int | None = None) -> list:
+        """Parse bytes from one link; bad or refused frames come back as ``BAD_DATA``, never raise.
+        At most ``max_messages`` frames are decoded (see :meth:`LinkDecoder.feed`)."""
+        return self._decoder(link_name).feed(data, max_messages)
 
     def rejected_signatures(self) -> int:
         return sum(self.stats.refused.get(r, 0) for r in SIGNATURE_REASONS)

@@ -4,7 +4,8 @@ Real time: the loop waits in ``selectors.select`` until the next timer or a read
 Simulation: :class:`SteppedWaiter` jumps the stepped clock to the next timer (``speedup`` 0:
 as fast as the CPU allows; otherwise paced to ``speedup`` × real time) and polls the fds without
 waiting, so SITL and replay run the same callbacks deterministically. Timers that fire at the
-same instant run in the order of their ``priority`` (lower first).
+same instant run in the order of their ``priority`` (lower first), and so do the callbacks of
+fds readable at the same wake-up (the IMU's data-ready line before a flooded link).
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ class EventLoop:
         self.overruns = 0
         self.iterations = 0
         self._stop = False
+        self._fd_priority: dict = {}      # callback → priority, for fds readable at once
+        self._after_wake: list[Callable[[], None]] = []
 
     def every(self, period_us: float, callback: Callable[[], None], start_us: int | None = None,
               priority: int = 5) -> None:
@@ -65,9 +68,16 @@ class EventLoop:
         t = self.clock.now_us() if start_us is None else start_us
         heapq.heappush(self._timers, (t, priority, next(self._seq), float(t), period_us, callback))
 
-    def watch(self, fileobj, callback: Callable[[], None]) -> None:
-        """Call ``callback`` whenever ``fileobj`` (anything with fileno) is readable."""
+    def watch(self, fileobj, callback: Callable[[], None], priority: int = 5) -> None:
+        """Call ``callback`` whenever ``fileobj`` (anything with fileno) is readable; of several
+        readable at once, the lowest ``priority`` runs first."""
         self.waiter.selector.register(fileobj, selectors.EVENT_READ, callback)
+        self._fd_priority[callback] = priority
+
+    def after_wake(self, callback: Callable[[], None]) -> None:
+        """Call ``callback`` at the end of every wake-up, after its fd callbacks and timers (to
+        send what they queued in one write per link)."""
+        self._after_wake.append(callback)
 
     def stop(self) -> None:
         self._stop = True
@@ -79,7 +89,10 @@ class EventLoop:
             if until_us is not None and t_next > until_us:
                 self.waiter.wait_until(until_us)
                 return
-            for callback in self.waiter.wait_until(t_next):
+            ready = self.waiter.wait_until(t_next)
+            if len(ready) > 1:
+                ready.sort(key=lambda cb: self._fd_priority.get(cb, 5))
+            for callback in ready:
                 callback()
             now = self.clock.now_us()
             while self._timers and self._timers[0][0] <= now:
@@ -90,4 +103,6 @@ class EventLoop:
                 callback()
                 exact += period
                 heapq.heappush(self._timers, (round(exact), priority, seq, exact, period, callback))
+            for callback in self._after_wake:
+                callback()
             self.iterations += 1

@@ -6,8 +6,11 @@ estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's p
 PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
-watched (TCP, whose socket changes on reconnect, is polled every 5 ms), plus an optional status
-line. Nothing in a callback blocks: the drivers are non-blocking state machines and the links
+watched (TCP, whose socket changes on reconnect, is polled every 5 ms), after the IMU's line when
+both are readable at once, and each link hands the bridge at most its input budget of frames
+(:mod:`mavnav.bridge.input_budget`: a flood is dropped and counted, not decoded); what the
+callbacks of one wake-up write to a stream link (serial, TCP) goes out in one write at its end.
+Plus an optional status line. Nothing in a callback blocks: the drivers are non-blocking state machines and the links
 drop rather than wait.
 """
 
@@ -18,6 +21,7 @@ from collections.abc import Callable
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge.bridge import Bridge
+from mavnav.bridge.input_budget import InputBudget
 from mavnav.bridge.loop import EventLoop
 
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
@@ -39,7 +43,7 @@ class Navigator:
         self.latency_log = None            # an array('q') to keep every edge's loop latency (benchmarks)
         self._last_edge_us = t0
         if self.data_ready is not None:
-            loop.watch(self.data_ready, self.on_data_ready)     # each sample read when the chip says so
+            loop.watch(self.data_ready, self.on_data_ready, priority=1)   # each sample when the chip says so, first
             loop.every(DATA_READY_TIMEOUT_US, self._data_ready_watchdog, t0 + DATA_READY_TIMEOUT_US, priority=2)
         else:
             loop.every(1e6 / imu_rate_hz, self.on_imu_tick, t0, priority=2)
@@ -47,11 +51,17 @@ class Navigator:
         self._bus_faults = 0
         self._count = 0
         polled = []
+        self._budgets = {link.name: InputBudget(t0) for link in bridge.links}   # frames each link may hand us
         for link in bridge.links:
             if type(link).__name__ == "TcpLink" or link.fileno() is None:
                 polled.append(link)
             else:
                 loop.watch(link, lambda link=link: self.read_link(link))
+        deferred = [link for link in bridge.links if hasattr(link, "defer_writes")]
+        for link in deferred:
+            link.defer_writes = True            # a stream link's frames go out in one write per wake-up
+        if deferred:
+            loop.after_wake(lambda: [link.flush(loop.clock.now_us()) for link in deferred])
         if polled:
             loop.every(LINK_POLL_US, lambda: [self.read_link(link) for link in polled], t0, priority=4)
         if status_every_s > 0:
@@ -110,9 +120,11 @@ class Navigator:
             self.bridge.on_range(sample)
 
     def read_link(self, link) -> None:
-        data = link.read(self.loop.clock.now_us())
+        now = self.loop.clock.now_us()
+        data = link.read(now)
         if data:
-            self.bridge.on_link_data(link, data)
+            budget = self._budgets[link.name]
+            budget.spend(self.bridge.on_link_data(link, data, budget.allowance(now)))
 
     def status_line(self, with_time: bool = True) -> str:
         p = self.bridge.pipeline.stats

@@ -19,6 +19,10 @@ from mavnav.drivers.linux import open_serial
 from mavnav.drivers.queued_port import QueuedPort
 
 TCP_RETRY_US = 1_000_000
+# bytes taken per read: ≈ 15 small frames, what one callback decodes (mavnav/bridge/input_budget.py);
+# the rest waits in the kernel (TCP's flow control slows a flooding peer). Read every loop, that
+# is ≈ 260 kB/s, three times what a 921600-baud UART can carry.
+READ_BYTES = 320
 
 
 class _SocketPort:
@@ -44,16 +48,17 @@ def _receive(port: QueuedPort) -> bytes | None:
     """What a connected stream holds now (b"" if nothing yet), None once the peer has hung up;
     ``OSError`` (a reset) is the caller's."""
     try:
-        data = port.read(65536)
+        data = port.read(READ_BYTES)
     except (BlockingIOError, InterruptedError):
         return b""
     return data or None
 
 
-def _queued_write(port: QueuedPort, data: bytes, stats: LinkStats) -> None:
-    """Write one frame through the queue, booking what went and what was dropped."""
+def _queued_write(port: QueuedPort, data: bytes, stats: LinkStats, defer: bool = False) -> None:
+    """Write one frame through the queue (``defer``: only queue it, for the link's next
+    ``flush``), booking what went and what was dropped."""
     before = port.stats.dropped_writes
-    port.write(data)
+    port.defer(data) if defer else port.write(data)
     if port.stats.dropped_writes != before:
         stats.drops += 1
     else:
@@ -65,6 +70,7 @@ class SerialLink:
         self.name = str(url)
         self._port = open_serial(url.host_or_path, url.number)     # a QueuedPort
         self.stats = LinkStats()
+        self.defer_writes = False        # True: writes wait for flush() (the event loop's, once per wake-up)
 
     @property
     def queue(self):
@@ -75,7 +81,7 @@ class SerialLink:
 
     def read(self, now_us: int = 0) -> bytes:
         try:
-            data = self._port.read(4096)
+            data = self._port.read(READ_BYTES)
         except OSError as exc:
             self.stats.errors += 1
             self.stats.last_error = str(exc)
@@ -85,9 +91,17 @@ class SerialLink:
 
     def write(self, data: bytes, now_us: int = 0) -> None:
         try:
-            _queued_write(self._port, data, self.stats)
+            _queued_write(self._port, data, self.stats, self.defer_writes)
         except OSError as exc:   # unplugged adapter (EIO)
             self.stats.drops += 1
+            self.stats.errors += 1
+            self.stats.last_error = str(exc)
+
+    def flush(self, now_us: int = 0) -> None:
+        """Send what :attr:`defer_writes` queued, in one write."""
+        try:
+            self._port.flush()
+        except OSError as exc:
             self.stats.errors += 1
             self.stats.last_error = str(exc)
 
@@ -106,6 +120,7 @@ class TcpLink:
         self._connected = False
         self._retry_at_us = 0
         self.stats = LinkStats()
+        self.defer_writes = False        # as SerialLink's
         self._connect(0)
 
     def _connect(self, now_us: int) -> None:
@@ -165,9 +180,16 @@ class TcpLink:
             self.stats.drops += 1
             return
         try:
-            _queued_write(self._port, data, self.stats)
+            _queued_write(self._port, data, self.stats, self.defer_writes)
         except OSError as exc:
             self._drop(now_us, exc)
+
+    def flush(self, now_us: int = 0) -> None:
+        if self._port is not None and self._connected:
+            try:
+                self._port.flush()
+            except OSError as exc:
+                self._drop(now_us, exc)
 
     def close(self) -> None:
         if self._sock is not None:
@@ -195,6 +217,7 @@ class TcpServerLink:
         self._port: QueuedPort | None = None
         self._heard_us = 0
         self.stats = LinkStats()
+        self.defer_writes = False        # as SerialLink's
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -252,11 +275,20 @@ class TcpServerLink:
             self.stats.drops += 1         # nobody connected: nothing to send to
             return
         try:
-            _queued_write(self._port, data, self.stats)
+            _queued_write(self._port, data, self.stats, self.defer_writes)
         except OSError as exc:
             self.stats.errors += 1
             self.stats.last_error = str(exc)
             self._close_client()
+
+    def flush(self, now_us: int = 0) -> None:
+        if self._port is not None:
+            try:
+                self._port.flush()
+            except OSError as exc:
+                self.stats.errors += 1
+                self.stats.last_error = str(exc)
+                self._close_client()
 
     def close(self) -> None:
         self._close_client()

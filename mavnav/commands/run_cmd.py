@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", metavar="FILE.tlog", help="record sensors and outputs (see mavnav replay)")
     parser.add_argument("--autopilot", metavar="URL", help="autopilot link instead of mavlink.autopilot")
     parser.add_argument("--gcs", metavar="URL", help="ground-station link instead of mavlink.gcs ('' for none)")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="run the loop under SCHED_FIFO at priority N (1-99; needs root or CAP_SYS_NICE), so "
+                             "other processes cannot make it miss IMU samples")
 
 
 def link_urls(config, args: argparse.Namespace) -> list[str]:
@@ -57,6 +60,8 @@ def open_drivers(config, clock):
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavnav.bridge.rt_priority import set_rt_priority
+
     clock = MonotonicClock()
     try:
         config = load_config(args.config)
@@ -78,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: loop.stop())
     print(f"mavnav: running, links {', '.join(urls)}", flush=True)
+    refused = set_rt_priority(args.rt_priority)
+    if refused:
+        print(f"warning: --rt-priority {args.rt_priority}: {refused}; running under the normal scheduler",
+              file=sys.stderr)
     loop.run()
     if recorder is not None:
         recorder.close()

@@ -34,8 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument("--record", default="", metavar="FILE.tlog", help="record sensors, outputs and truth")
     parser.add_argument("--realtime", action="store_true",
-                        help="wall clock: the simulated devices run in their own thread on time.monotonic_ns, the "
-                             "bridge reads the IMU on its data-ready line, so a stall is a stall")
+                        help="wall clock: the IMU fake runs free on time.monotonic_ns (its data-ready line a kernel "
+                             "timer), the rest of the world in its own thread, the bridge reads the IMU on its "
+                             "data-ready line, so a stall is a stall")
+    parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                        help="with --realtime: the bridge's loop thread under SCHED_FIFO at priority N (1-99), "
+                             "as mavnav run --rt-priority")
 
 
 def scenario_errors(config, scenario: str, seed: int, duration_s: float = 0.0) -> dict[str, tuple[float, float]]:
@@ -67,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                               s.speedup if args.speedup is None else args.speedup,
                               s.seed if args.seed is None else args.seed, s.gcs if args.gcs is None else args.gcs,
                               args.autopilot, not args.quiet, args.record, params_file=params_path(config),
-                              fake_autopilot=args.fake_autopilot)
+                              fake_autopilot=args.fake_autopilot, rt_priority=args.rt_priority)
         if args.realtime:
             from mavnav.sitl.realtime import RealtimeSitl
 
@@ -96,4 +100,6 @@ def run(args: argparse.Namespace) -> int:
         from mavnav.sitl.realtime import timing_summary
 
         print(timing_summary(sim))
+        if sim.rt_refused:
+            print(f"warning: --rt-priority {options.rt_priority}: {sim.rt_refused}", file=sys.stderr)
     return 0

@@ -100,8 +100,10 @@ def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
     return (len(steady) - 1) / (steady[-1] - steady[0]) if len(steady) > 2 else 0.0
 
 
-def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None) -> dict:
-    """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy)."""
+def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None,
+                  rt_priority: int = 0) -> dict:
+    """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy);
+    ``rt_priority``: the bridge's loop thread under SCHED_FIFO (``--rt-priority``)."""
     if case not in CASES:
         raise ValueError(f"unknown case {case!r}: expected one of {CASES}")
     receiver = server = None
@@ -117,7 +119,8 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         receiver = OdometryReceiver()
         gcs = f"udpout:127.0.0.1:{receiver.port}"
     config = load_config(config_copy(tmp, replace))
-    sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False))
+    sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False,
+                                                  rt_priority=rt_priority))
     if case == "autopilot-not-drained":
         sim.autopilot.pump = lambda: None         # its timer is set up when the run starts: it never reads
     if stall_ms > 0:
@@ -154,6 +157,7 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
             "odometry_hz": odometry, "bridge_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),
             "sent": sent, "messages_in": sim.bridge.stats.messages_in,
             "drops": sum(link.stats.drops for link in sim.links),
+            "rt_priority": rt_priority if not sim.rt_refused else 0, "over_budget": sim.bridge.codec.stats.over_budget,
             "horizontal_rms_m": sim.errors.table().get("horizontal position m", (float("nan"),))[0]}
 
 

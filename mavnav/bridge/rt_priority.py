@@ -1,0 +1,40 @@
+"""Real-time scheduling for the bridge's loop thread (``--rt-priority N``: Linux SCHED_FIFO).
+
+The ADIS16407 has no FIFO: a loop that answers its data-ready line more than one sample period
+(1.22 ms) late loses a sample. Under the default scheduler (CFS) any other busy process on the
+board — a camera pipeline, a compiler, a log upload — can hold the loop's core for several
+milliseconds. ArduPilot's Linux HAL runs its threads under SCHED_FIFO for the same reason, and
+PX4 on Linux does so for its work queues. Only the calling thread is changed (a thread started
+afterwards inherits it). It needs root or CAP_SYS_NICE (``setcap cap_sys_nice+ep`` on the
+interpreter, or ``LimitRTPRIO=`` / ``CPUSchedulingPolicy=fifo`` in a systemd unit); the kernel's
+RT throttling (``sched_rt_runtime_us``, 95 % by default) keeps a runaway loop from locking a core.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def set_rt_priority(priority: int) -> str:
+    """Put the calling thread under SCHED_FIFO at ``priority`` (1–99; 0: leave it as it is).
+
+    Returns "" on success or with 0, else why not (the bridge runs on without it)."""
+    if priority == 0:
+        return ""
+    if not 1 <= priority <= 99:
+        raise ValueError(f"real-time priority {priority}: expected 1..99 (0: off)")
+    if not hasattr(os, "sched_setscheduler"):
+        return "SCHED_FIFO is not available on this system"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        return "SCHED_FIFO refused (needs root or CAP_SYS_NICE)"
+    except OSError as exc:
+        return f"SCHED_FIFO refused: {exc}"
+    return ""
+
+
+def set_normal_priority() -> None:
+    """Back to the default scheduler (SCHED_OTHER) for the calling thread."""
+    if hasattr(os, "sched_setscheduler"):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

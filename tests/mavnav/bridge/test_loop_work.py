@@ -1,0 +1,117 @@
+"""Bounded work per loop: a link's input budget, the IMU line first, one write per wake-up."""
+
+import os
+import pty
+import tty
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavnav.bridge.codec import Codec
+from mavnav.bridge.input_budget import InputBudget
+from mavnav.bridge.loop import EventLoop, SteppedWaiter
+from mavnav.bridge.rt_priority import set_rt_priority
+from mavnav.drivers.clock import SteppedClock
+from mavnav.drivers.queued_port import QueuedPort
+
+GCS = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def heartbeats(n: int) -> bytes:
+    return b"".join(GCS.heartbeat_encode(6, 8, 0, 0, 4).pack(GCS) for _ in range(n))
+
+
+def test_frames_beyond_the_budget_are_dropped_undecoded_and_counted():
+    codec = Codec(191, 191)
+    got = codec.decode("udpin:0.0.0.0:14550", heartbeats(50), max_messages=8)
+    assert len(got) == 8 and all(m.get_type() == "HEARTBEAT" for m in got)
+    assert codec.stats.over_budget == 42 and not codec.stats.refused      # not bad frames, not refused
+    assert len(codec.decode("udpin:0.0.0.0:14550", heartbeats(3))) == 3    # no cut frame left behind
+
+
+def test_the_budget_refills_at_its_rate_and_caps_one_read():
+    budget = InputBudget(0, rate_per_s=1000.0, burst=50, per_read=16)
+    assert budget.allowance(0) == 16                 # a full bucket, but one read takes at most 16
+    budget.spend(16)
+    budget.spend(34)                                 # the bucket is empty
+    assert budget.allowance(0) == 0
+    assert budget.allowance(5_000) == 5              # 5 ms at 1000 frames/s
+    budget.spend(5)
+    assert budget.allowance(1_000_000) == 16 and budget._tokens == 50   # never more than the burst saved
+    with pytest.raises(ValueError):
+        InputBudget(0, rate_per_s=0.0)
+
+
+def test_of_fds_readable_at_once_the_lowest_priority_runs_first():
+    clock = SteppedClock(0)
+    loop = EventLoop(clock, SteppedWaiter(clock))
+    order = []
+    fds = [os.pipe() for _ in range(3)]
+    for (r, w), (name, prio) in zip(fds, (("link a", 5), ("imu", 1), ("link b", 4)), strict=True):
+        loop.watch(r, lambda name=name, r=r: (order.append(name), os.read(r, 1)), priority=prio)
+        os.write(w, b"x")
+    loop.every(1000, loop.stop, 1000)
+    loop.run()
+    assert order == ["imu", "link b", "link a"]
+    for r, w in fds:
+        os.close(r)
+        os.close(w)
+
+
+def test_deferred_frames_go_out_whole_in_one_write_and_a_partial_one_resumes():
+    master, slave = pty.openpty()
+    tty.setraw(master)
+    os.set_blocking(slave, False)
+    os.set_blocking(master, False)
+    writes = []
+
+    class Fd:                                    # a raw fd with the port interface, counting its writes
+        def fileno(self):
+            return slave
+
+        def read(self, n):
+            return b""
+
+        def close(self):
+            pass
+
+    port = QueuedPort(Fd(), limit_bytes=1 << 20)
+    real_write = os.write
+
+    def counting(fd, data):
+        writes.append(len(data))
+        return real_write(fd, data)
+
+    units = [bytes([i]) * 40 for i in range(5)]
+    os.write = counting
+    try:
+        for unit in units:
+            assert port.defer(unit) == 40
+        assert writes == []                      # nothing sent until the flush
+        port.flush()
+    finally:
+        os.write = real_write
+    assert writes == [200] and os.read(master, 4096) == b"".join(units)
+    # an undrained pty: the flush sends what fits, the rest (whole units after a partial one) waits
+    big = [bytes([i % 251]) * 300 for i in range(200)]
+    for unit in big:
+        port.defer(unit)
+    port.flush()
+    assert 0 < port.stats.queued_bytes < 200 * 300
+    got = b""
+    for _ in range(5000):
+        try:
+            got += os.read(master, 65536)
+        except BlockingIOError:
+            if port.stats.queued_bytes == 0:
+                break
+        port.flush()
+    assert got == b"".join(big)
+    os.close(master)
+    os.close(slave)
+
+
+def test_rt_priority_is_checked_and_zero_changes_nothing():
+    assert set_rt_priority(0) == ""
+    with pytest.raises(ValueError, match="1..99"):
+        set_rt_priority(100)
