@@ -59,7 +59,8 @@ class RealtimeSitl(SimulatedVehicle):
         self.rt_refused = ""          # why --rt-priority could not be set ("" if it was, or was not asked)
 
     def _precompute_imu(self, seconds: float) -> list:
-        """(gyro, accel, mag, pressure) of every IMU sample of the run, by index, computed before it."""
+        """(gyro, accel, mag, pressure) of every IMU sample of the run, by index, computed before it
+        (the fake encodes them into register images when it starts running free)."""
         n = int(seconds * 1e9 / self._imu_period_ns) + 1
         out = []
         for k in range(n):
@@ -67,9 +68,6 @@ class RealtimeSitl(SimulatedVehicle):
             gyro, accel, mag, pressure = self.world.imu_model.sample(truth)
             out.append((tuple(map(float, gyro)), tuple(map(float, accel)), tuple(map(float, mag)), float(pressure)))
         return out
-
-    def _sample_at(self, k: int) -> tuple:
-        return self._imu_samples[min(k, len(self._imu_samples) - 1)]
 
     def _start_world(self, start_us: int) -> None:
         w = self.world_loop
@@ -82,7 +80,7 @@ class RealtimeSitl(SimulatedVehicle):
     def run(self) -> dict[str, tuple[float, float]]:
         start_ns = self.clock.now_ns() + START_DELAY_NS
         self.world.restart_time(start_ns // 1000)          # scenario time 0: the chip's first sample
-        self.world.imu.run_free(start_ns, self._sample_at, self.clock.now_ns)
+        self.world.imu.run_free(start_ns, self._imu_samples, self.clock.now_ns)
         self._start_world(start_ns // 1000)
         start = self.clock.now_us()
         end = start_ns // 1000 + round(self.duration_s * 1e6)

@@ -136,15 +136,20 @@ class FakeAdis16407:
         self._regs[word_address] = (old & 0xFF00) | byte if address % 2 == 0 else (old & 0x00FF) | (byte << 8)
 
     # -- physics in -------------------------------------------------------------------------------
-    def run_free(self, start_ns: int, sample_at, now_ns) -> None:
-        """Latch on the chip's own clock from ``start_ns``: sample k at ``start_ns + k·period``.
+    def run_free(self, start_ns: int, samples, now_ns) -> None:
+        """Latch on the chip's own clock from ``start_ns``: ``samples[k]`` at ``start_ns + k·period``
+        (the last one held after the end).
 
-        ``sample_at(k)`` gives (gyro rad/s, accel m/s², mag gauss, pressure Pa) in body axes;
-        ``now_ns()`` reads the clock the data-ready timer runs on (CLOCK_MONOTONIC). The DIO1 line,
-        if set and enabled in MSC_CTRL, is armed on the same start and period."""
+        ``samples``: (gyro rad/s, accel m/s², mag gauss, pressure Pa) in body axes, encoded here
+        into register images up front (with the range and mounting configured now), so a latch
+        at run time is a copy; ``now_ns()`` reads the clock the data-ready timer runs on
+        (CLOCK_MONOTONIC). The DIO1 line, if set and enabled in MSC_CTRL, is armed on the same
+        start and period."""
         period_ns = round(self.sample_period_us * 1000)
-        self._free = (start_ns, period_ns, sample_at, now_ns)
+        self._images = [self._encode(*sample, 30.0, 5.0) for sample in samples]
+        self._free = (start_ns, period_ns, now_ns)
         self._k = -1
+        self._next_latch_ns = start_ns
         msc = self._regs[chip.MSC_CTRL]
         if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:
             self.data_ready.arm(start_ns, period_ns)
@@ -152,17 +157,20 @@ class FakeAdis16407:
     def catch_up(self, at_ns: int | None = None) -> None:
         """Free-running: bring the registers to the sample latched by ``at_ns`` (default: now),
         counting the ones latched and overwritten with no frame in between as unread."""
-        start_ns, period_ns, sample_at, now_ns = self._free
+        start_ns, period_ns, now_ns = self._free
         t = now_ns() if at_ns is None else at_ns
-        k = (t - start_ns) // period_ns
-        if k <= self._k:
+        if t < self._next_latch_ns:
             return
+        k = (t - start_ns) // period_ns
         if self._k >= 0:
             self.unread += k - self._k - 1 + (1 if self._regs[chip.XGYRO_OUT] & chip.ND_BIT else 0)
         self.latched += k - self._k
         self._k = k
+        self._next_latch_ns = start_ns + (k + 1) * period_ns
         self.last_latch_us = (start_ns + k * period_ns) // 1000
-        self._store(*sample_at(k), 30.0, 5.0)
+        self._regs.update(self._images[min(k, len(self._images) - 1)])
+        if self.alarm_bits:
+            self._regs[chip.DIAG_STAT] |= self.alarm_bits
 
     def latch(self, gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa: float, temperature_c: float = 25.0,
               supply_v: float = 5.0) -> None:
@@ -179,6 +187,13 @@ class FakeAdis16407:
     def _store(self, gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa: float, temperature_c: float,
                supply_v: float) -> None:
         """Encode one sample into the output registers with ND set (the chip's latch)."""
+        self._regs.update(self._encode(gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa, temperature_c, supply_v))
+        if self.alarm_bits:
+            self._regs[chip.DIAG_STAT] |= self.alarm_bits
+
+    def _encode(self, gyro_rad_s, accel_m_s2, mag_gauss, pressure_pa: float, temperature_c: float,
+                supply_v: float) -> dict[int, int]:
+        """One sample as the output registers' words (ND set), in the chip's axes and range now."""
         regs = self._regs_by_range[self.gyro_range_dps]
         if self._c_sb is not None:
             gyro_rad_s, accel_m_s2, mag_gauss = (rotate(self._c_sb, tuple(v)) for v in (gyro_rad_s, accel_m_s2,
@@ -189,15 +204,14 @@ class FakeAdis16407:
         pressure_lsb = max(0.0, pressure_pa) / chip.BARO_PA_PER_LSB
         baro_hi = min(int(pressure_lsb), 0xFFFF)
         baro_lo = min(int(round((pressure_lsb - baro_hi) * 256)), 255) << 8
-        out = self._regs
+        out = {}
         for (address, lo, hi, scale, offset, mask), value in zip(_encode_table(regs), values, strict=True):
             raw = (value - offset) / scale
-            # :func:`encode`, inlined (819.2 times a second in --realtime); tests hold the two equal
+            # :func:`encode`, inlined (819.2 times a second in a stepped SITL); tests hold the two equal
             out[address] = (0 if raw != raw else max(lo, min(hi, round(raw)))) & mask | chip.ND_BIT
         out[chip.BARO_OUT] = baro_hi
         out[chip.BARO_OUTL] = baro_lo
-        if self.alarm_bits:
-            self._regs[chip.DIAG_STAT] |= self.alarm_bits
+        return out
 
 
 @functools.lru_cache(maxsize=4)

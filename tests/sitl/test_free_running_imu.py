@@ -24,11 +24,10 @@ def free_running(start_in_ms: float = 5.0):
     imu = Adis16407(fake, clock, data_ready=line)
     imu.start()                                   # sleeps the 300 ms reset, on the wall clock
 
-    def sample_at(k):                             # the sample index in the x gyro, so a test can see which
-        return (k * 1e-3, 0.0, 0.0), (0.0, 0.0, -G), (0.2, 0.0, 0.4), 90_000.0
-
+    # the sample index in the x gyro, so a test can see which sample it read
+    samples = [((k * 1e-3, 0.0, 0.0), (0.0, 0.0, -G), (0.2, 0.0, 0.4), 90_000.0) for k in range(2000)]
     start_ns = clock.now_ns() + round(start_in_ms * 1e6)
-    fake.run_free(start_ns, sample_at, clock.now_ns)
+    fake.run_free(start_ns, samples, clock.now_ns)
     return clock, fake, line, imu, start_ns
 
 
@@ -45,10 +44,14 @@ def test_a_reader_on_every_edge_loses_nothing_and_gets_the_sample_the_clock_says
         assert wait_edge(line)
         line.drain()
         sample = imu.read()
-        assert sample is not None
+        if sample is None:          # a read a period late took the next sample already: its edge finds ND clear
+            assert imu.stats.repeated > 0
+            continue
         got.append(round(sample.gyro_rad_s[0] / 1e-3))
-    # on a loaded machine a read can come a period late (then the fake counts it); most are on time
-    assert fake.unread <= 4 and got == sorted(got) and len(set(got)) == len(got)
+    # each read gets a newer sample; the fake's loss count is exactly the samples the reader never
+    # saw between its first and last (a loaded machine makes a read late now and then: counted)
+    assert got == sorted(got) and len(set(got)) == len(got)
+    assert fake.unread == (got[-1] - got[0] + 1) - len(got) and len(got) > 20
     # the edge stamp is the edge's own schedule, not the reader's time
     phase_ns = (line.first_edge_us * 1000 - start_ns) % fake.data_ready.period_ns
     assert min(phase_ns, fake.data_ready.period_ns - phase_ns) <= 1000           # µs stamp of an ns schedule
