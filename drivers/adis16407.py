@@ -17,7 +17,7 @@ address above 0x14 shifted by +4 for the two barometer registers):
 - Measurement range: ±350 °/s at the 300 °/s setting (the datasheet's minimum; 175 and 87.5 at the
   150 and 75 settings, in proportion) and ±18 g. A reading at or beyond it is *saturated*: the
   sensor clipped, so the true value is unknown (larger). The sample says so (``saturated``), the
-  bridge reports it and the pipeline widens the filter's uncertainty (mavnav/pipeline.py).
+  bridge reports it and the pipeline widens the filter's uncertainty (mavnav/saturation.py).
 - Mounting: ``rotation`` (ArduPilot's AHRS_ORIENTATION names, :mod:`mavnav.drivers.orientation`)
   turns each sample from the chip's axes into the body's; saturation is judged in the chip's axes.
 """

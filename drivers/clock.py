@@ -69,6 +69,11 @@ class SteppedClock:
             self._t_us = int(t_us)
 
 
+def thread_cpu_ns() -> int:
+    """CPU time used by the calling thread, ns (for benchmarks: booking a fake device's share)."""
+    return time.thread_time_ns()
+
+
 def thread_cpu_us() -> int:
     """CPU time used by the calling thread, µs (for benchmarks: the bridge's share of a core)."""
     return time.thread_time_ns() // 1000

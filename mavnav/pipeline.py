@@ -1,5 +1,9 @@
 """Samples → estimator calls: alignment, origin, unit conversions and sensor policy.
 
+The policy lives by concept: the start in :mod:`mavnav.filter_start`, the sonar/baro height in
+:mod:`mavnav.height_policy`, IMU saturation in :mod:`mavnav.saturation`; this module calls
+them, the IMU front end and the filter, in order.
+
 Policy (the thesis's, extended for model ``bias``):
 
 - Start-up (a log that starts mid-flight, GPS speed above 1 m/s: model ``bias`` starts from the
@@ -58,7 +62,6 @@ Policy (the thesis's, extended for model ``bias``):
 from __future__ import annotations
 
 import math
-import statistics
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -66,42 +69,18 @@ import numpy as np
 
 from mavnav import sample_checks
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
-from mavnav.estimator.alignment import align
-from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
-from mavnav.estimator.ekf import Ekf, InitialSigmas
-from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned, ned_to_geodetic
+from mavnav.estimator.ekf import Ekf
+from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
 from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
 from mavnav.estimator.measurements import gps_position, gps_velocity, mag_yaw
-from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
-from mavnav.estimator.quaternion import quat_to_dcm
-from mavnav.estimator.state import ACCEL_BIAS, GYRO_BIAS, QUAT
 from mavnav.estimator.status import FusionStatus
+from mavnav.filter_start import start_state
+from mavnav.height_policy import HeightPolicy
+from mavnav.saturation import SaturationCoast, coast_inputs, widen_for_saturation
 from mavnav.state_history import StateHistory
 
-SONAR_FRESH_US = 500_000
-MOVING_START_M_S = 1.0       # model bias: a start faster than this takes its velocity from the GPS
 PENDING_LIMIT = 64           # fixes / ranges kept for the next IMU sample or the alignment
-SONAR_SPIKE_M = 0.5          # a reading farther than this from both of the two before it is a spike
-SONAR_GATE_TIMEOUT_US = 1_000_000   # refused this long in a row: the height is reset to the sonar
-BARO_OFFSET_GAIN = 0.05      # per baro reading at 10 Hz: the offset follows the estimate in ≈ 2 s
-BARO_SMOOTH_GAIN = 0.2       # the stuck-sonar witness: baro height low-passed over ≈ 0.5 s
-STUCK_SIGMAS = 4.0
-BARO_OFFSET_MOVING_US = 2_000_000   # the baro offset learns only from a sonar whose reading moves
-STUCK_WINDOW_US = 10_000_000
-STUCK_SAME_CM = 1            # the MB1242's resolution
-# How uncertain a saturation episode makes the filter, per second of it, and where that stops.
-# Modest on purpose: the filter coasts through the episode, so what it may miss is the motion the
-# clipping hid; wide attitude/velocity/position variances let GPS altitude noise and mag noise
-# through during the coast, and in hover the tilt error then hides in the accelerometer bias.
-SAT_ATT_RATE_RAD_S = 0.5
-SAT_VEL_RATE_M_S2 = 2.0
-SAT_ATT_CAP_RAD = 0.1
-SAT_VEL_CAP_M_S = 10.0
-SAT_POS_CAP_M = 100.0
-# The samples between clipped ones in a shake are no better (only their peaks stayed in range):
-# the whole episode is coasted, and it ends after this long without a saturated sample.
-SAT_HOLD_US = 100_000
 
 
 @dataclass
@@ -138,37 +117,6 @@ class PipelineStats:
     warnings: list = field(default_factory=list)   # once each, e.g. the IMU too slow for the motion
 
 
-class StuckSonar:
-    """Same reading while the barometer moves: see the module docstring."""
-
-    def __init__(self) -> None:
-        self.raw_cm: int | None = None
-        self.run_start_us = 0          # when the reading last changed by more than 1 cm
-        self.stuck = False
-        self._heights: deque[tuple[int, float]] = deque()
-
-    def constant_since(self, t_us: int) -> bool:
-        """The reading has not moved since ``t_us``."""
-        return self.raw_cm is not None and self.run_start_us <= t_us
-
-    def update(self, raw_cm: int, t_us: int, baro_m: float | None, threshold_m: float) -> str | None:
-        """Feed one valid reading; returns a message when the verdict changes."""
-        if self.raw_cm is None or abs(raw_cm - self.raw_cm) > STUCK_SAME_CM:
-            was_stuck = self.stuck
-            self.raw_cm, self.stuck, self.run_start_us = raw_cm, False, t_us
-            self._heights.clear()
-            return "SONAR moving again: re-admitted" if was_stuck else None
-        if baro_m is None or self.stuck:
-            return None
-        self._heights.append((t_us, baro_m))
-        while self._heights[0][0] < t_us - STUCK_WINDOW_US:
-            self._heights.popleft()
-        if abs(baro_m - self._heights[0][1]) > threshold_m:
-            self.stuck = True
-            return f"SONAR stuck at {raw_cm / 100:.2f} m: excluded"
-        return None
-
-
 class Pipeline:
     """Owns the estimator's inputs; every fusion's status goes to :attr:`on_status` too."""
 
@@ -180,11 +128,9 @@ class Pipeline:
         self.stats = PipelineStats()
         self._align: list[ImuSample] = []
         self._align_ranges: list[RangeSample] = []
-        self._recent_ranges: list[float] = []
         self._last_imu: ImuSample | None = None
         self._gps: list[GpsFix] = []
         self._sonar: list[RangeSample] = []
-        self._last_valid_range_us: int | None = None
         self._next_mag_us = 0
         self._next_baro_us = 0
         self._ref_pressure_pa: float | None = None
@@ -192,18 +138,10 @@ class Pipeline:
         self._history = StateHistory(round(options.gps_history_s * 1e6))
         self._resets_seen = 0
         self.events: deque[tuple[str, str]] = deque(maxlen=16)   # (severity "warning"/"info", text)
-        self._stuck = StuckSonar()
-        self._baro_offset_m = 0.0
-        self._baro_smooth_m: float | None = None
-        self._last_fused_sonar_us: int | None = None
-        self._last_usable_range_us: int | None = None
-        self._sonar_returned = True       # the latest usable reading came after a gap (or is the first)
-        self._sonar_gated_since_us: int | None = None
+        self._height = HeightPolicy(ekf, self._history, self.stats, self.events)
         self._mag_ref: tuple[float, float] | None = None
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
-        self._start_height_from_sonar: float | None = None
-        self._saturated_since_us: int | None = None     # start of the saturation episode, if in one
-        self._last_saturated_us = 0
+        self._saturation = SaturationCoast()
 
     @property
     def initialized(self) -> bool:
@@ -223,42 +161,14 @@ class Pipeline:
         del self._gps[:-PENDING_LIMIT]           # bounded while no IMU sample drains it (a dead IMU)
 
     def on_range(self, sample: RangeSample) -> bool:
-        """Take a sonar reading; True if it is a usable distance (not no-echo, invalid or stuck)."""
-        if not (sample.valid and math.isfinite(sample.range_m) and sample.range_m < self.ekf.options.sonar_max_m):
-            self.stats.sonar_invalid += 1
-            return False
-        t_us = sample.t_us - sample.t_us % 1000    # the policy's clock: what a replayed record keeps (ms)
-        p = self.ekf.params
-        smooth_sigma_m = p.baro_sigma_m * math.sqrt(BARO_SMOOTH_GAIN / (2.0 - BARO_SMOOTH_GAIN))
-        verdict = self._stuck.update(sample.raw_cm if sample.raw_cm >= 0 else round(sample.range_m * 100), t_us,
-                                     self._baro_smooth_m, STUCK_SIGMAS * math.hypot(p.sonar_sigma_m, smooth_sigma_m))
-        if verdict:
-            self.events.append(("warning" if self._stuck.stuck else "info", verdict))
-            if self._stuck.stuck and self.ekf.initialized:
-                # the filter followed the stuck reading while it was fused: the baro is the witness
-                self.ekf.reset_down(-(self._baro_smooth_m + self._baro_offset_m), 2 * smooth_sigma_m,
-                                    "height reset to baro: sonar stuck")
-        if self._stuck.stuck:
-            self.stats.sonar_stuck += 1
-            return False
-        previous, self._last_usable_range_us = self._last_usable_range_us, t_us
-        if previous is None or t_us - previous > SONAR_FRESH_US:
-            # back after a gap: the readings from before say nothing about this one, and a spike
-            # must not become the new height, so two fresh readings have to agree first
-            self._sonar_returned, self._recent_ranges = True, []
-        self.stats.sonar_valid += 1
-        recent, self._recent_ranges = self._recent_ranges, [*self._recent_ranges[-1:], sample.range_m]
-        if not any(abs(sample.range_m - r) <= SONAR_SPIKE_M for r in recent):
-            # the MB1242's "large noise spikes" (thesis ch. 5.1): not fused until a second
-            # reading agrees (a real step, e.g. flying over a table, passes one sample later);
-            # the autopilot is told it is invalid too
-            self.stats.sonar_spikes += 1
+        """Take a sonar reading; True if it is a usable distance (not no-echo, invalid, stuck or a spike)."""
+        # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
+        arrival_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
+        if not self._height.accept_range(sample, arrival_us):
             return False
         if not self.ekf.initialized:
             self._align_ranges.append(sample)
             del self._align_ranges[:-64]
-        # arrival on the IMU timeline (a replayed DISTANCE_SENSOR only keeps ms)
-        self._last_valid_range_us = self._last_imu.t_us if self._last_imu is not None else sample.t_us
         self._sonar.append(sample)
         del self._sonar[:-PENDING_LIMIT]           # bounded while no IMU sample drains it (a dead IMU)
         return True
@@ -282,29 +192,16 @@ class Pipeline:
             # nominal period rather than a negative or tiny one, and count it
             self.stats.timing_anomalies += 1
             dt = period
-        if sample.saturated:
-            self._last_saturated_us = sample.t_us
-            if self._saturated_since_us is None:
-                self._saturated_since_us = sample.t_us
-        elif self._saturated_since_us is not None and sample.t_us - self._last_saturated_us > SAT_HOLD_US:
-            self._saturated_since_us = None
-        coasting = self._saturated_since_us is not None
-        gyro, accel = self._coast_inputs() if coasting else (sample.gyro_rad_s, sample.accel_m_s2)
-        if self._frontend is None:           # model thesis: one predict per sample, as the thesis wrote it
-            ok = self.ekf.predict(gyro, accel, dt, sample.t_us).ok
-        else:                                # model bias: delta angle/velocity at the filter rate
-            d = self._frontend.add(sample.t_us, gyro, accel, dt)
-            if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
-                self.stats.warnings.append(self._frontend.warning)
-                self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
-            if d is None:
-                return                       # fusions wait for the end of the filter interval
-            ok = self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
-                                  d.extra_accel_var).ok
+        coasting = self._saturation.update(sample)
+        gyro, accel = coast_inputs(self.ekf) if coasting else (sample.gyro_rad_s, sample.accel_m_s2)
+        ok = self._predict(sample.t_us, gyro, accel, dt)
+        if ok is None:
+            return                               # model bias: fusions wait for the end of the filter interval
         if not ok:
             self.stats.predict_rejected += 1
         if coasting:
-            self._widen_for_saturation(sample.t_us, dt)
+            self.stats.imu_saturated += 1
+            widen_for_saturation(self.ekf, self._saturation.since_us, sample.t_us, dt)
         if not self.options.gps_delay_compensation:
             self._fuse_pending(sample)
             return
@@ -319,19 +216,19 @@ class Pipeline:
         if ekf.x is not x_predicted:                  # something was fused (every update makes a new x)
             self._history.after_fusion(predicted, ekf.x[0:6].tolist())
 
-    def _coast_inputs(self) -> tuple[list[float], list[float]]:
-        """The IMU reading of a vehicle holding its attitude and velocity, as the filter sees it
-        (its biases included): what a clipped sample is replaced by."""
-        ekf = self.ekf
-        gyro_bias, accel_bias = (ekf.x[GYRO_BIAS], ekf.x[ACCEL_BIAS]) if ekf.layout.has_bias else ((0.0,) * 3,) * 2
-        f_body = quat_to_dcm(ekf.x[QUAT]).T @ np.array([0.0, 0.0, -STANDARD_GRAVITY_M_S2])
-        return [float(b) for b in gyro_bias], [float(f + b) for f, b in zip(f_body, accel_bias, strict=True)]
-
-    def _widen_for_saturation(self, t_us: int, dt_s: float) -> None:
-        self.stats.imu_saturated += 1
-        tau = (t_us - self._saturated_since_us) / 1e6 + dt_s
-        self.ekf.widen(min(SAT_ATT_CAP_RAD, SAT_ATT_RATE_RAD_S * tau), min(SAT_VEL_CAP_M_S, SAT_VEL_RATE_M_S2 * tau),
-                       min(SAT_POS_CAP_M, 0.5 * SAT_VEL_RATE_M_S2 * tau * tau))
+    def _predict(self, t_us: int, gyro, accel, dt: float) -> bool | None:
+        """The front-end call: one predict per sample (model thesis, as the thesis wrote it), or
+        delta angle/velocity at the filter rate (model bias). None: no predict this sample."""
+        if self._frontend is None:
+            return self.ekf.predict(gyro, accel, dt, t_us).ok
+        d = self._frontend.add(t_us, gyro, accel, dt)
+        if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
+            self.stats.warnings.append(self._frontend.warning)
+            self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
+        if d is None:
+            return None
+        return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
+                                d.extra_accel_var).ok
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
@@ -345,80 +242,15 @@ class Pipeline:
         if len(self._align) < need or (self.origin is None and not self._gps):
             self._sonar.clear()
             return
-        recent_start_us = self._align[-need].t_us
-        recent = self._align[-need:]
-        accel = np.mean([s.accel_m_s2 for s in recent], axis=0)
-        mag = np.mean([s.mag_gauss for s in recent], axis=0)
-        # an imported log carries 0 Pa until its first barometer reading: no pressure, not a reading
-        pressures = [s.pressure_pa for s in recent if s.pressure_pa > 0]
-        pressure = float(np.mean(pressures)) if pressures else 0.0
-        # the median of the sonar readings during alignment: one spike must not set the ground
-        recent = [r.range_m for r in self._align_ranges if r.t_us >= recent_start_us]
-        height = float(statistics.median(recent)) if recent else 0.0
-        pos = np.array([0.0, 0.0, -height])
-        origin_from_fix = False
-        if self._gps:
-            # the median of the fixes during alignment: one outlier must not set the origin
-            window = [f for f in self._gps if f.rx_t_us >= recent_start_us] or self._gps[-1:]
-            lat, lon, h = (float(statistics.median([getattr(f, key) for f in window]))
-                           for key in ("lat_deg", "lon_deg", "height_m"))
-            origin_from_fix = self.origin is None
-            if origin_from_fix:
-                self.origin = GeoOrigin(lat, lon, h - height)
-            pos = geodetic_to_ned(self.origin, lat, lon, h)
-        self._start_height_from_sonar = height if height > 0 else None
-        if height > 0:
-            pos[2] = -height
-        if self.options.declination_fn is not None:
-            self.options.declination_rad = self.options.declination_fn(self.origin.lat_deg, self.origin.lon_deg,
-                                                                       self.origin.alt_m)
-        # float32 precision (1e-7 rad): the value a record's NAMED_VALUE_FLOAT MAG_DECL carries exactly
-        self.options.declination_rad = float(np.float32(self.options.declination_rad))
-        has_mag = math.isfinite(float(np.sum(mag))) and np.hypot(mag[0], mag[1]) > 1e-6
-        q = align(accel, mag if has_mag else None, self.options.declination_rad)
-        # the undisturbed field: its magnitude and dip at alignment (motors idle or off)
-        self._mag_ref = mag_yaw.field_magnitude_and_inclination(mag, q) if has_mag else None
-        pos = self._reference_point(pos, q, origin_from_fix)
-        p = self.ekf.params
-        # static alignment: the vehicle is at rest (0.1 m/s), and the sonar, when it gave the
-        # height, knows it to a few cm — a large initial σ there lets the first readings pull hard
-        sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, pos_down_m=0.05 if height > 0 else None, vel_m_s=0.1)
-        vel = [0.0, 0.0, 0.0]
-        moving = self._gps[-1] if self._gps and self._gps[-1].speed_m_s is not None else None
-        if moving is not None and moving.speed_m_s > MOVING_START_M_S and self.ekf.layout.has_bias:
-            # a log that starts mid-flight: start from the GPS velocity, not from rest
-            vel = [*velocity_from_rmc(moving.speed_m_s, math.radians(moving.course_deg or 0.0)), 0.0]
-            sigmas = InitialSigmas(pos_m=p.gps_xy_sigma_m, vel_m_s=max(0.5, p.gps_vel_sigma_m_s),
-                                   roll_pitch_rad=0.1)
-        self.ekf.initialize(pos, vel, q, sigmas)
-        self._ref_pressure_pa = pressure if sample_checks.pressure_ok(pressure) else None   # else: no baro
-        self._start_height_m = -float(pos[2])
+        s = start_state(self.ekf, self.options, self._align[-need:], self._align_ranges, self._gps, self.origin)
+        self.origin, self._mag_ref = s.origin, s.mag_ref
+        self.ekf.initialize(s.pos_ned_m, s.vel_ned_m_s, s.quat, s.sigmas)
+        self._ref_pressure_pa = s.ref_pressure_pa
+        self._start_height_m = s.start_height_m
         self._gps.clear()
         self._sonar.clear()
         self._align.clear()
         self._align_ranges.clear()
-
-    def _reference_point(self, pos: np.ndarray, q: np.ndarray, derived_origin: bool) -> np.ndarray:
-        """The start position of the IMU (the filter's reference point) from where the antenna and
-        the sonar found theirs: minus the lever arms turned by the aligned attitude. An origin taken
-        from the fix moves with it horizontally (it is the ground below the vehicle, not the antenna)."""
-        gps_arm, sonar_arm = self.ekf.options.gps_offset_frd_m, self.ekf.options.sonar_offset_frd_m
-        if not any(gps_arm) and not any(sonar_arm):
-            return pos
-        c_bn = quat_to_dcm(q)
-        pos = pos.copy()
-        if any(gps_arm):
-            arm_ned = c_bn @ np.asarray(gps_arm, dtype=float)
-            if derived_origin:
-                lat, lon, _ = ned_to_geodetic(self.origin, np.array([-arm_ned[0], -arm_ned[1], 0.0]))
-                self.origin = GeoOrigin(lat, lon, self.origin.alt_m)
-            else:
-                pos[0:2] -= arm_ned[0:2]
-            if self._start_height_from_sonar is None:
-                pos[2] -= arm_ned[2]
-        if any(sonar_arm) and self._start_height_from_sonar is not None:
-            pos[2] -= (c_bn @ np.asarray(sonar_arm, dtype=float))[2]   # the sonar's height, not the IMU's
-        return pos
 
     # -- fusion in priority order ----------------------------------------------------------------
     def _fuse_pending(self, sample: ImuSample) -> None:
@@ -440,7 +272,7 @@ class Pipeline:
                 self._report(ekf.fuse_gps_velocity(vel, fix.t_us, r_vel))
         self._gps.clear()
         for r in self._sonar:
-            self._report(self._fuse_sonar(r))
+            self._report(self._height.fuse_sonar(r, self.options.gps_delay_compensation))
         self._sonar.clear()
         t = sample.t_us
         if t >= self._next_mag_us:
@@ -457,62 +289,12 @@ class Pipeline:
         if t >= self._next_baro_us and self._ref_pressure_pa:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
             if sample_checks.pressure_ok(sample.pressure_pa):
-                self._on_baro(sample.pressure_pa, t)
+                status = self._height.on_baro(sample.pressure_pa, t, self._ref_pressure_pa, self._start_height_m,
+                                              self.options.use_baro and ekf.layout.has_bias)
+                if status is not None:
+                    self._report(status)
             else:
                 self.stats.rejected_inputs += 1  # a negative pressure has no ISA height (a complex one)
-
-    def _on_baro(self, pressure_pa: float, t: int) -> None:
-        """Baro height: the stuck-sonar witness always; fused (model bias) above the sonar's range."""
-        ekf = self.ekf
-        h = height_above_reference(pressure_pa, self._ref_pressure_pa) + self._start_height_m
-        if not math.isfinite(h):
-            return
-        smooth = self._baro_smooth_m
-        self._baro_smooth_m = h if smooth is None else smooth + BARO_SMOOTH_GAIN * (h - smooth)
-        sonar_fresh = self._last_valid_range_us is not None and t - self._last_valid_range_us <= SONAR_FRESH_US
-        if sonar_fresh:
-            moving = not self._stuck.constant_since(self._last_valid_range_us - BARO_OFFSET_MOVING_US)
-            if self._last_fused_sonar_us is not None and self._sonar_gated_since_us is None and moving:
-                # the sonar holds the height: keep the baro's offset to it for a seamless handover
-                self._baro_offset_m += BARO_OFFSET_GAIN * (-float(ekf.x[2]) - h - self._baro_offset_m)
-            return
-        if self.options.use_baro and ekf.layout.has_bias:
-            self._report(ekf.fuse_baro(h + self._baro_offset_m, t))
-
-    def _sonar_cos_tilt(self) -> float:
-        """cos φ cos θ of the estimate when the sonar model corrects for tilt (as the Ekf does), else 1."""
-        o = self.ekf.options
-        if not (o.sonar_tilt_correct if o.sonar_tilt_correct is not None else o.model == "bias"):
-            return 1.0
-        w, x, y, z = self.ekf.x[6:10].tolist()
-        return w * w - x * x - y * y + z * z
-
-    def _fuse_sonar(self, r: RangeSample) -> FusionStatus:
-        """Fuse one reading; reset the height to it when the gate would refuse it for good."""
-        ekf = self.ekf
-        cos_tilt = self._sonar_cos_tilt()
-        z = r.range_m
-        t_us = r.t_us - r.t_us % 1000
-        if self.options.gps_delay_compensation:
-            # the reading is ~100 ms old (ranging + the next poll): move it to now like a GPS fix
-            z -= self._history.shift_since(t_us)[2] / cos_tilt
-        status = ekf.fuse_sonar(z, t_us)
-        if status.fused:
-            self._last_fused_sonar_us, self._sonar_gated_since_us, self._sonar_returned = t_us, None, False
-            return status
-        if status.reason != "gate":
-            return status
-        if self._sonar_gated_since_us is None:
-            self._sonar_gated_since_us = t_us
-        away = self._sonar_returned or self._last_fused_sonar_us is None
-        timed_out = (t_us - self._sonar_gated_since_us >= SONAR_GATE_TIMEOUT_US
-                     and not self._stuck.constant_since(self._sonar_gated_since_us))
-        if away or timed_out:
-            ekf.reset_down(-z * cos_tilt, ekf.params.sonar_sigma_m, f"height reset to sonar {r.range_m:.2f} m")
-            self.stats.sonar_resets += 1
-            self._last_fused_sonar_us, self._sonar_gated_since_us = t_us, None
-            self._sonar_returned = False
-        return status
 
     def _report(self, status: FusionStatus) -> None:
         self.stats.statuses[status.sensor] = status

@@ -28,7 +28,7 @@ from mavnav.bridge.loop import EventLoop, RealWaiter
 from mavnav.bridge.rt_priority import set_normal_priority, set_rt_priority
 from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
-from mavnav.drivers.clock import MonotonicClock, thread_cpu_us
+from mavnav.drivers.clock import MonotonicClock, thread_cpu_ns, thread_cpu_us
 from mavnav.sitl.devices.timer_line import TimerLineRequest
 from mavnav.sitl.runner import ErrorLog, SimulatedVehicle, SitlOptions, sample_errors
 
@@ -48,7 +48,7 @@ class RealtimeSitl(SimulatedVehicle):
         c = config
         self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
         self._imu_period_ns = round(self.world.imu.sample_period_us * 1000)
-        self._imu_samples = self._precompute_imu(self.duration_s + 1.0)
+        self.world.imu.load_samples(self._precompute_imu(self.duration_s + 1.0))
         self.errors = ErrorLog()
         self.loop = EventLoop(self.clock, RealWaiter(self.clock))
         self.navigator = Navigator(self.bridge, self.loop, self.imu, self.gps, self.sonar, c.imu.sample_rate_hz,
@@ -80,7 +80,8 @@ class RealtimeSitl(SimulatedVehicle):
     def run(self) -> dict[str, tuple[float, float]]:
         start_ns = self.clock.now_ns() + START_DELAY_NS
         self.world.restart_time(start_ns // 1000)          # scenario time 0: the chip's first sample
-        self.world.imu.run_free(start_ns, self._imu_samples, self.clock.now_ns)
+        self.world.imu.run_free(start_ns, self.clock.now_ns)
+        self.world.imu.count_cpu(thread_cpu_ns)             # the fake chip's frames: not the bridge's cost
         self._start_world(start_ns // 1000)
         start = self.clock.now_us()
         end = start_ns // 1000 + round(self.duration_s * 1e6)
@@ -113,4 +114,10 @@ def timing_summary(sim: RealtimeSitl) -> str:
     fake = sim.world.imu
     return (f"IMU: {fake.latched} latched, {fake.unread} lost (by the fake's count); loop latency p99 "
             f"{p99 / 1000:.2f} ms, worst {lat[-1] / 1000:.2f} ms; bridge thread "
-            f"{100 * sim.bridge_cpu_us / max(1, sim.wall_us):.1f} % of one core")
+            f"{bridge_cpu_pct(sim):.1f} % of one core (the fake SPI chip's "
+            f"{100 * fake.cpu_ns / 1000 / max(1, sim.wall_us):.1f} % taken out)")
+
+
+def bridge_cpu_pct(sim: RealtimeSitl) -> float:
+    """The bridge thread's CPU share of one core, the fake SPI chip's frames (run in it) taken out."""
+    return 100.0 * (sim.bridge_cpu_us - sim.world.imu.cpu_ns / 1000) / max(1, sim.wall_us)

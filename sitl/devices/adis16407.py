@@ -55,8 +55,10 @@ class FakeAdis16407:
         self.latched = 0
         self.last_latch_us = 0
         self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
-        self._free = None                # run_free: (start ns, period ns, sample_at, now_ns)
+        self.cpu_ns = 0                  # count_cpu: CPU time spent in this fake's frames, ns
+        self._free = None                # run_free: (start ns, period ns, now_ns)
         self._k = -1                     # run_free: index of the sample in the output registers
+        self._images: list[dict[int, int]] = []   # load_samples: the register words of each sample
         self._flagged = frozenset(r.address for r in chip.output_registers(300) if r.flags)
         self._regs_by_range = {rng: chip.output_registers(rng) for rng in chip.GYRO_SCALE_RAD_S}
 
@@ -136,23 +138,39 @@ class FakeAdis16407:
         self._regs[word_address] = (old & 0xFF00) | byte if address % 2 == 0 else (old & 0x00FF) | (byte << 8)
 
     # -- physics in -------------------------------------------------------------------------------
-    def run_free(self, start_ns: int, samples, now_ns) -> None:
-        """Latch on the chip's own clock from ``start_ns``: ``samples[k]`` at ``start_ns + k·period``
-        (the last one held after the end).
+    def load_samples(self, samples) -> None:
+        """What the chip will measure when it runs free: ``samples[k]`` = (gyro rad/s, accel m/s²,
+        mag gauss, pressure Pa) in body axes, encoded here into register images up front (with
+        the range and mounting configured now), so a latch at run time is a copy."""
+        self._images = [self._encode(*sample, 30.0, 5.0) for sample in samples]
 
-        ``samples``: (gyro rad/s, accel m/s², mag gauss, pressure Pa) in body axes, encoded here
-        into register images up front (with the range and mounting configured now), so a latch
-        at run time is a copy; ``now_ns()`` reads the clock the data-ready timer runs on
-        (CLOCK_MONOTONIC). The DIO1 line, if set and enabled in MSC_CTRL, is armed on the same
+    def run_free(self, start_ns: int, now_ns) -> None:
+        """Latch on the chip's own clock from ``start_ns``: loaded sample k at ``start_ns + k·period``
+        (the last one held after the end); ``now_ns()`` reads the clock the data-ready timer runs
+        on (CLOCK_MONOTONIC). The DIO1 line, if set and enabled in MSC_CTRL, is armed on the same
         start and period."""
         period_ns = round(self.sample_period_us * 1000)
-        self._images = [self._encode(*sample, 30.0, 5.0) for sample in samples]
         self._free = (start_ns, period_ns, now_ns)
         self._k = -1
         self._next_latch_ns = start_ns
         msc = self._regs[chip.MSC_CTRL]
         if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:
             self.data_ready.arm(start_ns, period_ns)
+
+    def count_cpu(self, thread_ns) -> None:
+        """Book the CPU time of every SPI frame in :attr:`cpu_ns` (``thread_ns``: the calling
+        thread's CPU clock, ns), so a benchmark can take this fake's cost out of the bridge thread's:
+        a real chip answers in hardware. The two clock reads per frame are booked here too."""
+        plain = self.transfer16
+        self.cpu_ns = 0
+
+        def timed(word: int) -> int:
+            t0 = thread_ns()
+            try:
+                return plain(word)
+            finally:
+                self.cpu_ns += thread_ns() - t0
+        self.transfer16 = timed
 
     def catch_up(self, at_ns: int | None = None) -> None:
         """Free-running: bring the registers to the sample latched by ``at_ns`` (default: now),

@@ -28,7 +28,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.config import load_config
-from mavnav.sitl.realtime import RealtimeSitl
+from mavnav.sitl.realtime import RealtimeSitl, bridge_cpu_pct
 from mavnav.sitl.runner import SitlOptions
 from tests.mavnav.bridge.harness import config_copy, free_udp_port
 
@@ -154,7 +154,8 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
             "edge_overflows": fake.data_ready.overflows,
             "world_overruns": sim.world_loop.overruns, "latency_p50_us": float(np.percentile(lat, 50)),
             "latency_p99_us": float(np.percentile(lat, 99)), "latency_max_us": int(lat.max()),
-            "odometry_hz": odometry, "bridge_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),
+            "odometry_hz": odometry, "bridge_cpu_pct": bridge_cpu_pct(sim),
+            "thread_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),
             "sent": sent, "messages_in": sim.bridge.stats.messages_in,
             "drops": sum(link.stats.drops for link in sim.links),
             "rt_priority": rt_priority if not sim.rt_refused else 0, "over_budget": sim.bridge.codec.stats.over_budget,

@@ -26,8 +26,9 @@ def free_running(start_in_ms: float = 5.0):
 
     # the sample index in the x gyro, so a test can see which sample it read
     samples = [((k * 1e-3, 0.0, 0.0), (0.0, 0.0, -G), (0.2, 0.0, 0.4), 90_000.0) for k in range(2000)]
+    fake.load_samples(samples)
     start_ns = clock.now_ns() + round(start_in_ms * 1e6)
-    fake.run_free(start_ns, samples, clock.now_ns)
+    fake.run_free(start_ns, clock.now_ns)
     return clock, fake, line, imu, start_ns
 
 
