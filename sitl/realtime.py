@@ -77,6 +77,14 @@ class RealtimeSitl(SimulatedVehicle):
             w.every(5_000, self.autopilot.pump, start_us, priority=4)
         w.every(100_000, lambda: sample_errors(self.bridge.ekf, self.world, self.errors), start_us, priority=8)
 
+    def _run_world(self, until_us: int) -> None:
+        """The world's thread. With ``rt_priority`` it runs one below the bridge, still above every
+        normal process: it shares the GIL with the bridge, and a holder preempted by another
+        process would keep the bridge waiting for a whole time slice (priority inversion)."""
+        if self.options.rt_priority:
+            set_rt_priority(max(1, self.options.rt_priority - 1))
+        self.world_loop.run(until_us=until_us)
+
     def run(self) -> dict[str, tuple[float, float]]:
         start_ns = self.clock.now_ns() + START_DELAY_NS
         self.world.restart_time(start_ns // 1000)          # scenario time 0: the chip's first sample
@@ -85,11 +93,10 @@ class RealtimeSitl(SimulatedVehicle):
         self._start_world(start_ns // 1000)
         start = self.clock.now_us()
         end = start_ns // 1000 + round(self.duration_s * 1e6)
-        world = threading.Thread(target=self.world_loop.run, kwargs={"until_us": end + 50_000}, name="sitl-world",
-                                 daemon=True)
+        world = threading.Thread(target=self._run_world, args=(end + 50_000,), name="sitl-world", daemon=True)
         switch = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
-        world.start()                                      # before the priority: it keeps the normal one
+        world.start()
         self.rt_refused = set_rt_priority(self.options.rt_priority)
         cpu0 = thread_cpu_us()
         try:

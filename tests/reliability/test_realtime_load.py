@@ -38,5 +38,5 @@ def test_a_30_ms_stall_in_every_link_read_breaks_the_limits(tmp_path):
 @pytest.mark.soak
 @pytest.mark.parametrize("case", CASES)
 def test_limits_hold_under_load(tmp_path, case):
-    r = realtime_load(tmp_path, case, 10.0)
+    r = realtime_load(tmp_path, case, 10.0, rt_priority=10)      # as on a vehicle: mavnav run --rt-priority 10
     assert failures(r) == [], r
