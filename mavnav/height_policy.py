@@ -17,6 +17,7 @@ import math
 from collections import deque
 
 from mavnav.drivers.samples import RangeSample
+from mavnav.estimator.lever_arm import rotated_arm
 from mavnav.estimator.measurements.baro_height import height_above_reference
 from mavnav.estimator.status import FusionStatus
 
@@ -167,7 +168,11 @@ class HeightPolicy:
         timed_out = (t_us - self._sonar_gated_since_us >= SONAR_GATE_TIMEOUT_US
                      and not self.stuck.constant_since(self._sonar_gated_since_us))
         if away or timed_out:
-            ekf.reset_down(-z * cos_tilt, ekf.params.sonar_sigma_m, f"height reset to sonar {r.range_m:.2f} m")
+            # the sonar's own down position is −z·cos: the IMU's is that minus the turned lever arm
+            arm_down_m = float(rotated_arm(ekf.x[6:10], ekf.options.sonar_offset_frd_m)[0][2]) \
+                if any(ekf.options.sonar_offset_frd_m) else 0.0
+            ekf.reset_down(-z * cos_tilt - arm_down_m, ekf.params.sonar_sigma_m,
+                           f"height reset to sonar {r.range_m:.2f} m")
             self._stats.sonar_resets += 1
             self._last_fused_sonar_us, self._sonar_gated_since_us = t_us, None
             self._sonar_returned = False

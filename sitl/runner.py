@@ -56,6 +56,7 @@ class SitlOptions:
     fake_autopilot: str = ""      # the fake's profile, ardupilot or px4 (empty: as mavlink.profile)
     imu_mounting: str = ""        # how the fake IMU is turned, if not as imu.rotation says (a mistake)
     gps_antenna_m: tuple | None = None   # where the fake antenna is (body FRD), if not gps.antenna_offset_m
+    sonar_m: tuple | None = None         # where the fake sonar is (body FRD), if not sonar.offset_m
     rt_priority: int = 0          # --realtime: SCHED_FIFO priority of the bridge's loop thread (0: normal)
 
 
@@ -145,6 +146,8 @@ class SimulatedVehicle:
         self.world.imu.mount(options.imu_mounting or c.imu.rotation)
         self.world.gps_antenna_frd_m = np.array(c.gps.antenna_offset_m if options.gps_antenna_m is None
                                                 else options.gps_antenna_m, dtype=float)
+        self.world.sonar_frd_m = np.array(c.sonar.offset_m if options.sonar_m is None else options.sonar_m,
+                                          dtype=float)
         self.data_ready = None
         if data_ready is not None:
             self.world.imu.data_ready = data_ready

@@ -184,10 +184,14 @@ class SonarModel:
         self.errors = errors
         self._rng = rng
 
-    def range_m(self, truth: TruthState) -> float:
-        """Slant range to flat ground along body z; NaN: no echo (the sensor reports its ceiling)."""
-        c33 = quat_to_dcm(truth.quat)[2, 2]
+    def range_m(self, truth: TruthState, offset_frd_m=None) -> float:
+        """Slant range to flat ground along body z from the sonar's mounting point (``offset_frd_m``,
+        body FRD from the IMU: it moves with the attitude); NaN: no echo (the sensor reports its ceiling)."""
+        c_bn = quat_to_dcm(truth.quat)
+        c33 = c_bn[2, 2]
         height = -truth.pos_ned[2]
+        if offset_frd_m is not None and any(offset_frd_m):
+            height -= float(c_bn[2] @ np.asarray(offset_frd_m, dtype=float))   # the sonar's own height
         r = height / c33 if c33 > 0.3 else math.nan
         u = self._rng.random()
         if u < self.errors.dropout_probability:

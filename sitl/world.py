@@ -41,6 +41,7 @@ class World:
         self.sonar = FakeMb1242(clock)
         self._outage = gps_outage_s
         self.gps_antenna_frd_m = np.zeros(3)   # where the antenna sits on the vehicle (body FRD, m)
+        self.sonar_frd_m = np.zeros(3)         # where the sonar sits (body FRD, m): it ranges from there
         self.last_truth: TruthState | None = None
 
     def restart_time(self, t0_us: int | None = None) -> None:
@@ -83,4 +84,4 @@ class World:
 
     def update_sonar(self) -> None:
         truth = self.last_truth or self.truth()
-        self.sonar.set_range(self.sonar_model.range_m(truth))
+        self.sonar.set_range(self.sonar_model.range_m(truth, self.sonar_frd_m))
