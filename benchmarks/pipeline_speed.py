@@ -5,9 +5,9 @@ At --speedup max every loop callback is timed with perf_counter and booked to th
 (world, fake autopilot, error sampling) or to the bridge (IMU read through the driver and fake
 SPI, GPS and sonar polls, links, the bridge's timers). In --realtime the simulator has its own
 thread, and the bridge's share is its thread's CPU time (``time.thread_time``: the event loop,
-its select() wake-ups and every callback included, the simulator excluded) over the wall time.
-The fakes' register work is booked to the bridge because the drivers call it; on the Odroid that
-time is the real SPI/I2C ioctl instead.
+its select() wake-ups and every callback included, the simulator excluded) over the wall time,
+less the fake ADIS16407's SPI frames (819.2 × 14 a second, booked by the fake itself; on the
+Odroid that time is the real spidev ioctl instead). The GPS and sonar fakes' work stays in.
 
     python benchmarks/pipeline_speed.py [--scenario box] [--seconds 60] [--realtime-seconds 20]
 """
@@ -61,7 +61,8 @@ def timed_run(scenario: str, seconds: float, speedup: float) -> tuple[dict, floa
 
 
 def realtime_run(scenario: str, seconds: float) -> tuple[float, float, float, str]:
-    """(bridge thread CPU s, process CPU s, wall s, timing line) of a --realtime run."""
+    """(bridge thread CPU s less the fake SPI chip's frames, process CPU s, wall s, timing line) of a
+    --realtime run."""
     config = load_config(config_copy(Path(tempfile.mkdtemp())))
     sim = RealtimeSitl(config, SitlOptions(scenario, seconds, 1.0, 1, gcs="", status=False))
     cpu0 = time.process_time()
@@ -69,7 +70,8 @@ def realtime_run(scenario: str, seconds: float) -> tuple[float, float, float, st
         sim.run()
     finally:
         sim.close()
-    return sim.bridge_cpu_us / 1e6, time.process_time() - cpu0, sim.wall_us / 1e6, timing_summary(sim)
+    bridge_s = (sim.bridge_cpu_us - sim.world.imu.cpu_ns / 1000) / 1e6
+    return bridge_s, time.process_time() - cpu0, sim.wall_us / 1e6, timing_summary(sim)
 
 
 def main() -> int:
