@@ -26,6 +26,10 @@ class MonotonicClock:
     def now_us(self) -> int:
         return time.monotonic_ns() // 1000
 
+    def now_ns(self) -> int:
+        """The same clock in ns (a free-running fake compares it with a kernel timer's edges)."""
+        return time.monotonic_ns()
+
     def sleep_until_us(self, t_us: int) -> None:
         """Sleep until the clock reads ``t_us`` (returns at once if it is already past)."""
         delay_s = (t_us - self.now_us()) / 1e6
@@ -63,6 +67,11 @@ class SteppedClock:
         """In simulation, sleeping is advancing the clock."""
         if t_us > self._t_us:
             self._t_us = int(t_us)
+
+
+def thread_cpu_ns() -> int:
+    """CPU time used by the calling thread, ns (for benchmarks: booking a fake device's share)."""
+    return time.thread_time_ns()
 
 
 def thread_cpu_us() -> int:

@@ -41,11 +41,12 @@ class World:
         self.sonar = FakeMb1242(clock)
         self._outage = gps_outage_s
         self.gps_antenna_frd_m = np.zeros(3)   # where the antenna sits on the vehicle (body FRD, m)
+        self.sonar_frd_m = np.zeros(3)         # where the sonar sits (body FRD, m): it ranges from there
         self.last_truth: TruthState | None = None
 
-    def restart_time(self) -> None:
-        """Scenario time 0 is now (when the drivers are ready, after the IMU's reset wait)."""
-        self._t0_us = self.clock.now_us()
+    def restart_time(self, t0_us: int | None = None) -> None:
+        """Scenario time 0 is ``t0_us`` (default now: when the drivers are ready, after the IMU's reset wait)."""
+        self._t0_us = self.clock.now_us() if t0_us is None else t0_us
 
     def t_s(self) -> float:
         return (self.clock.now_us() - self._t0_us) / 1e6
@@ -83,4 +84,4 @@ class World:
 
     def update_sonar(self) -> None:
         truth = self.last_truth or self.truth()
-        self.sonar.set_range(self.sonar_model.range_m(truth))
+        self.sonar.set_range(self.sonar_model.range_m(truth, self.sonar_frd_m))

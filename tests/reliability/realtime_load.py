@@ -28,7 +28,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.config import load_config
-from mavnav.sitl.realtime import RealtimeSitl
+from mavnav.sitl.realtime import RealtimeSitl, bridge_cpu_pct
 from mavnav.sitl.runner import SitlOptions
 from tests.mavnav.bridge.harness import config_copy, free_udp_port
 
@@ -100,8 +100,10 @@ def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
     return (len(steady) - 1) / (steady[-1] - steady[0]) if len(steady) > 2 else 0.0
 
 
-def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None) -> dict:
-    """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy)."""
+def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None,
+                  rt_priority: int = 0) -> dict:
+    """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy);
+    ``rt_priority``: the bridge's loop thread under SCHED_FIFO (``--rt-priority``)."""
     if case not in CASES:
         raise ValueError(f"unknown case {case!r}: expected one of {CASES}")
     receiver = server = None
@@ -117,11 +119,10 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         receiver = OdometryReceiver()
         gcs = f"udpout:127.0.0.1:{receiver.port}"
     config = load_config(config_copy(tmp, replace))
-    sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False))
+    sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False,
+                                                  rt_priority=rt_priority))
     if case == "autopilot-not-drained":
-        sim.autopilot.pump = lambda: None         # attached by name at construction: replace the timer's target
-        sim.world_loop._timers = [(*t[:5], sim.autopilot.pump if getattr(t[5], "__name__", "") == "pump" else t[5])
-                                  for t in sim.world_loop._timers]
+        sim.autopilot.pump = lambda: None         # its timer is set up when the run starts: it never reads
     if stall_ms > 0:
         read_link = sim.navigator.read_link
 
@@ -149,12 +150,15 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
     lat = np.frombuffer(sim.latency_us, dtype=np.int64) if len(sim.latency_us) else np.zeros(1, dtype=np.int64)
     fake = sim.world.imu
     return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_latched": fake.latched,
-            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu, "imu_bunched": fake.bunched,
+            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu,
+            "edge_overflows": fake.data_ready.overflows,
             "world_overruns": sim.world_loop.overruns, "latency_p50_us": float(np.percentile(lat, 50)),
             "latency_p99_us": float(np.percentile(lat, 99)), "latency_max_us": int(lat.max()),
-            "odometry_hz": odometry, "bridge_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),
+            "odometry_hz": odometry, "bridge_cpu_pct": bridge_cpu_pct(sim),
+            "thread_cpu_pct": 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us),
             "sent": sent, "messages_in": sim.bridge.stats.messages_in,
             "drops": sum(link.stats.drops for link in sim.links),
+            "rt_priority": rt_priority if not sim.rt_refused else 0, "over_budget": sim.bridge.codec.stats.over_budget,
             "horizontal_rms_m": sim.errors.table().get("horizontal position m", (float("nan"),))[0]}
 
 
