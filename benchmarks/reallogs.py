@@ -99,6 +99,7 @@ def magnetometer_heading_gap(src: Path) -> float | None:
 
     from mavnav.estimator.measurements.mag_yaw import yaw_from_magnetometer
     from mavnav.estimator.quaternion import euler_from_quat
+    from mavnav.logs.ulog_import import ekf2_saved_mag_bias
 
     ulog = ULog(str(src))
     topics = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
@@ -106,13 +107,40 @@ def magnetometer_heading_gap(src: Path) -> float | None:
     if att is None or mag is None or "magnetometer_ga[0]" not in mag:
         return None
     decl = np.radians(float(ulog.initial_parameters.get("EKF2_MAG_DECL", 0.0)))
+    bias = ekf2_saved_mag_bias(ulog)      # as ekf2 (and our importer) correct the field
     q = np.column_stack([att[f"q[{k}]"] for k in range(4)])
     gaps = []
     for k, t in enumerate(mag["timestamp"]):
         roll, pitch, yaw = euler_from_quat(q[min(np.searchsorted(att["timestamp"], t), len(q) - 1)])
-        field = np.array([mag[f"magnetometer_ga[{j}]"][k] for j in range(3)])
+        field = np.array([mag[f"magnetometer_ga[{j}]"][k] for j in range(3)]) - bias
         gaps.append((yaw_from_magnetometer(field, roll, pitch, decl) - yaw + np.pi) % (2 * np.pi) - np.pi)
     return float(np.degrees(np.sqrt(np.mean(np.square(gaps)))))
+
+
+def gyro_yaw_gap(src: Path) -> float | None:
+    """RMS of (the yaw dead-reckoned from the log's own gyros, sensor_combined, from its EKF's first
+    attitude − that EKF's yaw), deg: how far the EKF's yaw wanders from what the gyros alone say
+    (an EKF that carries a gyro bias learnt before the log drifts away from them). PX4 logs only."""
+    if src.suffix != ".ulg":
+        return None
+    from pyulog import ULog
+
+    from mavnav.estimator.quaternion import delta_quat, quat_multiply, yaw_from_quat
+
+    topics = {d.name: d.data for d in ULog(str(src), ["vehicle_attitude", "sensor_combined"]).data_list
+              if d.multi_id == 0}
+    att, imu = topics.get("vehicle_attitude"), topics.get("sensor_combined")
+    if att is None or imu is None or len(imu["timestamp"]) < 2:
+        return None
+    t_att, q_ref = att["timestamp"], np.column_stack([att[f"q[{k}]"] for k in range(4)])
+    t_imu, gyro = imu["timestamp"], np.column_stack([imu[f"gyro_rad[{k}]"] for k in range(3)])
+    start = int(np.searchsorted(t_imu, t_att[0]))
+    q, gaps = q_ref[0].astype(float), []
+    for k in range(max(start, 1), len(t_imu)):
+        q = quat_multiply(q, delta_quat(gyro[k] * (t_imu[k] - t_imu[k - 1]) * 1e-6))
+        ref = q_ref[min(np.searchsorted(t_att, t_imu[k]), len(q_ref) - 1)]
+        gaps.append((yaw_from_quat(q) - yaw_from_quat(ref) + np.pi) % (2 * np.pi) - np.pi)
+    return float(np.degrees(np.sqrt(np.mean(np.square(gaps))))) if gaps else None
 
 
 def gps_gap(imported: Path) -> float | None:
@@ -170,6 +198,7 @@ def score(config, src: Path, work: Path) -> dict:
                                 "resets": counter, "reset texts": texts, "warnings": warnings}
     row["yardstick"] = yardstick(src)
     row["mag gap"] = magnetometer_heading_gap(src)
+    row["gyro gap"] = gyro_yaw_gap(src)
     row["gps gap"] = gps_gap(imported)
     return row
 
@@ -217,6 +246,10 @@ def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
             lines.append(f"| {row['log']} | | the log's own GPS and magnetometer heading | "
                          f"{'' if g is None else f'{g:.2f}'} | | | | | {'' if m is None else f'{m:.2f}'} | | "
                          "yardstick: how far its EKF is from its own sensors |")
+        if row.get("gyro gap") is not None:
+            lines.append(f"| {row['log']} | | the log's own gyros (yaw dead-reckoned from its EKF's first attitude) "
+                         f"| | | | | | {row['gyro gap']:.2f} | | yardstick: how far its EKF's yaw wanders from "
+                         "its gyros |")
         for w in row.get("warnings", []):
             notes.append(f"- {row['log']}: warning from the importer: {w}")
         for model, v in row["models"].items():

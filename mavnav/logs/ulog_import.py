@@ -4,8 +4,8 @@ Topics and the field names of each generation:
 
 - IMU: ``sensor_combined`` ``gyro_rad``/``accelerometer_m_s2``, each the mean over its
   ``*_integral_dt`` (µs): the integrated IMU of PX4, replayed as samples at the log's own rate.
-- magnetometer: ``vehicle_magnetometer.magnetometer_ga`` (1.9 on), ``sensor_mag`` x/y/z, or
-  ``sensor_combined.magnetometer_ga`` (1.8).
+- magnetometer: ``vehicle_magnetometer.magnetometer_ga`` (1.9 on, less EKF2's saved bias
+  EKF2_MAGBIAS_* as ekf2 applies it), ``sensor_mag`` x/y/z, or ``sensor_combined.magnetometer_ga`` (1.8).
 - barometer: ``vehicle_air_data.baro_pressure_pa`` (1.9 on), ``sensor_baro.pressure`` (Pa, or
   mbar in old logs), or ``sensor_combined.baro_alt_meter`` (1.8, turned into pressure through
   the ISA standard atmosphere).
@@ -105,8 +105,10 @@ def _imu(out: Output, ulog, result: ImportResult) -> None:
     t_mag = mag_v = None
     if mag is not None:
         t_mag = mag["timestamp"]
-        mag_v = _cols(mag, "magnetometer_ga") if "magnetometer_ga[0]" in mag else np.column_stack(
-            [mag["x"], mag["y"], mag["z"]])
+        if "magnetometer_ga[0]" in mag:
+            mag_v = _cols(mag, "magnetometer_ga") - ekf2_saved_mag_bias(ulog, result)
+        else:
+            mag_v = np.column_stack([mag["x"], mag["y"], mag["z"]])
     elif "magnetometer_ga[0]" in imu:                       # PX4 1.8: inside sensor_combined
         t_mag, mag_v = imu["timestamp"], _cols(imu, "magnetometer_ga")
     else:
@@ -128,6 +130,26 @@ def _imu(out: Output, ulog, result: ImportResult) -> None:
     if (warning := rate_warning(imu["timestamp"], _cols(imu, "gyro_rad"), _field(imu, "gyro_integral_dt"))):
         result.warnings.append(warning)
     out.imu(imu["timestamp"], _cols(imu, "gyro_rad"), _cols(imu, "accelerometer_m_s2"), t_mag, mag_v, t_baro, p, temp)
+
+
+def ekf2_saved_mag_bias(ulog, result: ImportResult | None = None) -> np.ndarray:
+    """EKF2's learned magnetometer bias saved from earlier flights (EKF2_MAGBIAS_X/Y/Z, gauss), when
+    EKF2_MAGBIAS_ID names the magnetometer selected in this log; zeros otherwise.
+
+    ekf2 (PX4 1.8-1.13) subtracts these from ``vehicle_magnetometer`` before its own fusion, so its
+    yaw is aligned to the corrected field: on sample_log_small they turn the heading by ~4°.
+    """
+    params = ulog.initial_parameters
+    bias = np.array([float(params.get(f"EKF2_MAGBIAS_{axis}", 0.0)) for axis in "XYZ"])
+    selection = _topic(ulog, "sensor_selection")
+    selected = int(selection["mag_device_id"][0]) if selection is not None and "mag_device_id" in selection else None
+    mag_id = int(params.get("EKF2_MAGBIAS_ID", 0))
+    if not bias.any() or mag_id == 0 or (selected is not None and selected != mag_id):
+        return np.zeros(3)
+    if result is not None:
+        result.notes.append("EKF2's saved magnetometer bias applied as ekf2 does (EKF2_MAGBIAS_X/Y/Z = "
+                            + ", ".join(f"{v:.4f}" for v in bias) + " G)")
+    return bias
 
 
 def _gps(out: Output, ulog, params: dict, result: ImportResult) -> None:

@@ -35,6 +35,22 @@ def test_px4_ulog_sample(shared_data, tmp_path):
     assert imu[0].abs_pressure > 900 and imu[0].xmag != 0 and not imu[0].fields_updated & 0x0200
 
 
+def test_px4_ulog_field_is_corrected_by_ekf2s_saved_mag_bias(shared_data, tmp_path):
+    """ekf2 subtracts EKF2_MAGBIAS_* (its bias learnt on earlier flights) from vehicle_magnetometer;
+    its yaw on this log is aligned to that corrected field, so the import must hand us the same."""
+    from pyulog import ULog
+
+    src = shared_data / "px4" / "sample_log_small.ulg"
+    result = import_log(src, tmp_path / "px4.tlog")
+    ulog = ULog(str(src), ["vehicle_magnetometer"])
+    raw = np.mean([ulog.data_list[0].data[f"magnetometer_ga[{i}]"] for i in range(3)], axis=1)
+    bias = [ulog.initial_parameters[f"EKF2_MAGBIAS_{a}"] for a in "XYZ"]
+    fresh = [m for m in messages(tmp_path / "px4.tlog", "HIGHRES_IMU") if m.fields_updated & 0x01C0]
+    got = np.mean([(m.xmag, m.ymag, m.zmag) for m in fresh], axis=0)
+    np.testing.assert_allclose(got, raw - bias, atol=2e-3)     # 2 mG: the means over slightly different spans
+    assert any("EKF2_MAGBIAS" in n for n in result.notes)
+
+
 def test_px4_ulog_with_distance_sensor_and_replay_compare(shared_data, tmp_path):
     out = tmp_path / "esc.tlog"
     result = import_log(shared_data / "px4" / "esc_status_log.ulg", out)
