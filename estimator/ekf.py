@@ -22,22 +22,21 @@ import operator
 
 import numpy as np
 
-from mavnav.estimator import kalman
+from mavnav.estimator import covariance, fuse_mag3, kalman
+from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
 from mavnav.estimator.fusion_plan import FusionPlan, make_plan
 from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consistent_track, reset_to_track
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.options import EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, with_changes
 from mavnav.estimator.predict import Propagator, process_noise_diag
-from mavnav.estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
+from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.estimator.small_gain import gain_terms
-from mavnav.estimator.state import LAYOUTS, POS, QUAT, VEL
+from mavnav.estimator.state import POS, QUAT, VEL, layout_for
 from mavnav.estimator.status import FusionStatus, PredictStatus
 
 GYRO_LIMIT_RAD_S = 20.0       # > 3x the ADIS16407's ±350 °/s: anything beyond is a broken frame
 ACCEL_LIMIT_M_S2 = 400.0      # > 2x its ±18 g
-POS_VAR_LIMIT_M2 = 1.0e10     # covariance blow-up thresholds that trigger a reset
-VEL_VAR_LIMIT = 1.0e6
 QUAT_NORM_TOLERANCE = 0.1
 
 DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe as defaults
@@ -50,13 +49,12 @@ def _real(value) -> float:
 
 
 class Ekf:
-    """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states)."""
+    """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states; 22 with
+    3-axis magnetometer fusion, ``options.mag_fusion = "3axis"``)."""
 
     def __init__(self, options: EkfOptions = DEFAULT_OPTIONS, params: FilterParams = FilterParams()) -> None:
-        if options.model not in LAYOUTS:
-            raise ValueError(f"unknown model {options.model!r}; expected one of {sorted(LAYOUTS)}")
         self.options = options
-        self.layout = LAYOUTS[options.model]
+        self.layout = layout_for(options.model, options.mag_fusion)
         self.params = params
         self._tilt = options.model == "bias" if options.sonar_tilt_correct is None else options.sonar_tilt_correct
         n = self.layout.size
@@ -66,7 +64,8 @@ class Ekf:
         self.initialized = False
         self.reset_counter = 0
         self.failure_resets = 0      # divergence and GPS gate-timeout resets, not a sonar height re-admission
-        self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0}
+        self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0, "mag_decl": 0}
+        self._field_set = False      # 3axis: earth-field states taken from a sample since the last (re)start
         self.last_reset_reason = ""
         self._gyro = [0.0, 0.0, 0.0]
         self._sigmas = InitialSigmas()
@@ -100,19 +99,10 @@ class Ekf:
         self.initialized = True
         self._last_good_x = self.x.copy()
         self._gps_rejecting_since_us = None
+        self._field_set = False
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
-        P = np.zeros((self.layout.size, self.layout.size))
-        P[POS, POS] = np.diag([s.pos_m ** 2, s.pos_m ** 2, (s.pos_m if s.pos_down_m is None else s.pos_down_m) ** 2])
-        P[VEL, VEL] = np.eye(3) * s.vel_m_s ** 2
-        q = x[QUAT]
-        xi = quat_left_matrix(q)[:, 1:]   # δq ≈ ½ Ξ δθ for a small body rotation δθ
-        att_var = np.diag([s.roll_pitch_rad ** 2, s.roll_pitch_rad ** 2, s.yaw_rad ** 2])
-        P[QUAT, QUAT] = 0.25 * xi @ att_var @ xi.T + s.quat_norm ** 2 * np.outer(q, q)
-        if self.layout.has_bias:
-            P[10:13, 10:13] = np.eye(3) * s.gyro_bias_rad_s ** 2
-            P[13:16, 13:16] = np.eye(3) * s.accel_bias_m_s2 ** 2
-        return P
+        return covariance.initial_covariance(self.layout, x, s)
 
     def set_params(self, changes: dict[str, float]) -> FilterParams:
         """Validate ``{MAVLink name: value}`` against the schema and swap them in at once.
@@ -178,7 +168,7 @@ class Ekf:
     def _process_noise(self, dt_s: float, samples: int = 1) -> np.ndarray:
         p = self.params
         q = process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt_s,
-                               self.layout)
+                               self.layout, p.earth_field_rw, p.mag_bias_rw)
         if samples != 1:
             q[0:6] /= samples      # the mean of n samples: per-sample variance / n
         return q
@@ -229,18 +219,39 @@ class Ekf:
         return self._fuse_scalar("baro", baro_height, _real(height_m), t_us, self._frozen_kinematic)
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
-        """Tilt-compensate the field with the current roll/pitch and fuse the heading.
+        """Fuse a magnetometer sample (gauss, body FRD): by default tilt-compensate it with the current
+        roll/pitch and fuse the heading; with ``mag_fusion = "3axis"`` fuse the three axes (:meth:`_fuse_mag3`).
 
         ``r_scale`` multiplies the heading variance (a disturbed field, see
         :func:`mavnav.estimator.measurements.mag_yaw.disturbance_scale`); ``inf`` refuses the sample.
+        The 3-axis fusion measures the disturbance itself, against its learnt field, and ignores it.
         """
         mag = np.asarray(mag_frd, dtype=float)
         if not (np.isfinite(mag).all() and math.isfinite(declination_rad)):
             return self._refuse("mag", t_us, 1, "non-finite")
+        if self.layout.has_mag_field:
+            return self._fuse_mag3(mag, declination_rad, t_us)
         if r_scale == math.inf:
             return self._refuse("mag", t_us, 1, "field disturbed")
         roll, pitch, _ = euler_from_quat(self.x[QUAT])
         return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us, r_scale)
+
+    def _fuse_mag3(self, mag: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
+        """3-axis fusion (estimator/fuse_mag3.py): the field states start from the first sample, a
+        sample unlike the learnt field is de-weighted or refused, then the field's declination is
+        held to the WMM's."""
+        if not self.initialized:
+            return self._refuse("mag", t_us, 3, "not initialised")
+        var = self.params.mag_field_sigma_g ** 2
+        if not self._field_set:
+            self.x, self.P = fuse_mag3.field_state_reset(self.x, self.P, mag, var)
+            self._field_set = True
+        scale = fuse_mag3.field_misfit_scale(self.x, mag)
+        if scale == math.inf:
+            return self._refuse("mag", t_us, 3, "field disturbed")
+        status = self._fuse_vector("mag", fuse_mag3.FIELD_MODEL, mag, t_us, None, [var * scale] * 3)
+        self._fuse_scalar("mag_decl", fuse_mag3.DECLINATION_MODEL, float(declination_rad), t_us, None, wrap=True)
+        return status
 
     def fuse_yaw(self, yaw_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
@@ -357,31 +368,18 @@ class Ekf:
         GPS and magnetometer updates pull it back instead of being gated out. Only diagonal
         variance is added, so P stays symmetric positive definite.
         """
-        if not self.initialized:
-            return
-        P = self.P.copy()
-        for block, sigma in ((POS, pos_sigma_m), (VEL, vel_sigma_m_s)):
-            idx = np.arange(block.start, block.stop)
-            P[idx, idx] += np.maximum(0.0, sigma * sigma - P[idx, idx])
-        if att_sigma_rad > 0.0:
-            xi = quat_left_matrix(self.x[QUAT])[:, 1:]        # δq = ½ Ξ δθ, δθ = 2 Ξᵀ δq (unit q)
-            att_var = 4.0 * np.diagonal(xi.T @ P[QUAT, QUAT] @ xi)
-            extra = np.maximum(0.0, att_sigma_rad * att_sigma_rad - att_var)
-            P[QUAT, QUAT] += 0.25 * xi @ np.diag(extra) @ xi.T
-        self.P = P
+        if self.initialized:
+            self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m)
 
     # -- integrity -----------------------------------------------------------------------------
-    @staticmethod
-    def _healthy_covariance(P: np.ndarray) -> bool:
-        diag = np.diagonal(P)
-        return bool(math.isfinite(float(P.sum())) and diag.min() > 0.0 and diag[:3].max() < POS_VAR_LIMIT_M2
-                    and diag[3:6].max() < VEL_VAR_LIMIT)
+    _healthy_covariance = staticmethod(covariance.healthy)
 
     def _divergence_reset(self, reason: str, t_us: int = 0) -> None:
         jump_p = float(np.linalg.norm(self.x[POS] - self._last_good_x[POS]))
         jump_v = float(np.linalg.norm(self.x[VEL] - self._last_good_x[VEL]))
         self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
+        self._field_set = False           # the field states restart from the next sample
         self.reset_counter += 1
         self.failure_resets += 1
         self.last_reset_reason = reason
@@ -443,22 +441,8 @@ class Ekf:
 
     def pose_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
-        J = euler_jacobian(self.x[QUAT])          # only position and q enter: small blocks
-        P = self.P
-        cross = P[POS, QUAT] @ J.T
-        C = np.empty((6, 6))
-        C[0:3, 0:3] = P[POS, POS]
-        C[0:3, 3:6] = cross
-        C[3:6, 0:3] = cross.T
-        C[3:6, 3:6] = J @ P[QUAT, QUAT] @ J.T
-        return C
+        return covariance.pose_covariance(self.x, self.P)
 
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
-        C = np.zeros((6, 6))
-        C[0:3, 0:3] = self.P[VEL, VEL]
-        rate_var = np.square(self.params.gyro_sigma_rad_s)
-        if self.layout.has_bias:
-            rate_var = rate_var + np.diagonal(self.P)[10:13]
-        C[3:6, 3:6] = np.diag(rate_var)
-        return C
+        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)

@@ -67,6 +67,14 @@ class FilterParams:
     accel_bias_rw: float = 1.0e-4
     gate_sigma: float = 5.0
     gate_timeout_s: float = 5.0
+    # 3-axis magnetometer fusion (model bias, estimator.mag_fusion = "3axis"). The field noise is
+    # the heading noise EKF_MAG_SIG seen through a mid-latitude horizontal field of ~0.2 G
+    # (0.13 rad × 0.2 G ≈ 0.03 G per sample at 10 Hz); the random walks are PX4's defaults
+    # EKF2_MAG_E_NOISE / EKF2_MAG_B_NOISE (G/s per 10 ms step) read as densities (× √0.01 s).
+    mag_field_sigma_g: float = 0.03
+    declination_sigma_rad: float = 0.02
+    earth_field_rw: float = 1.0e-4
+    mag_bias_rw: float = 1.0e-5
 
 
 def _vector(name: str, field: str, unit: str, default: tuple[float, ...], lo: float, hi: float, doc: str):
@@ -108,6 +116,15 @@ def param_schema() -> tuple[ParamSpec, ...]:
                   "Innovation gate in standard deviations; 0 turns gating off (the thesis)"),
         ParamSpec("EKF_GATE_TOUT", "gate_timeout_s", None, "s", d.gate_timeout_s, 0.5, 600.0,
                   "After this long with every GPS fix rejected, reset position to GPS"),
+        # appended, not inserted: QGroundControl caches parameters by index
+        ParamSpec("EKF_MAG3_SIG", "mag_field_sigma_g", None, "gauss", d.mag_field_sigma_g, 1e-4, 1.0,
+                  "3-axis magnetometer noise per axis (1 sigma), model bias with mag_fusion 3axis"),
+        ParamSpec("EKF_DECL_SIG", "declination_sigma_rad", None, "rad", d.declination_sigma_rad, 1e-4, 3.2,
+                  "Declination of the earth-field states against the WMM's (1 sigma), 3axis fusion"),
+        ParamSpec("EKF_MAGE_RW", "earth_field_rw", None, "gauss/sqrt(s)", d.earth_field_rw, 0.0, 0.1,
+                  "Earth magnetic field states random walk, 3axis fusion"),
+        ParamSpec("EKF_MAGB_RW", "mag_bias_rw", None, "gauss/sqrt(s)", d.mag_bias_rw, 0.0, 0.1,
+                  "Magnetometer body-frame bias random walk, 3axis fusion"),
     )
     return scalars + vectors + tail
 

@@ -140,7 +140,9 @@ def propagate_state_and_jacobians(x: np.ndarray, gyro_rad_s: np.ndarray, accel_m
                                   layout: StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``f(x, u)``, ``A = ∂f/∂x`` (n×n) and ``W = ∂f/∂w`` (n×m), fresh arrays."""
     n, m = layout.size, noise_inputs(layout)
-    xs, a_vals, rdt, g = _step(x.tolist(), gyro_rad_s.tolist(), accel_m_s2.tolist(), float(dt_s), layout.has_bias)
+    x_list = x.tolist()
+    xs, a_vals, rdt, g = _step(x_list, gyro_rad_s.tolist(), accel_m_s2.tolist(), float(dt_s), layout.has_bias)
+    xs += x_list[layout.kinematic_size:]          # the field states are constant between updates
     A = np.eye(n)
     A.put(_a_indices(n, layout.has_bias), a_vals)
     W = np.zeros((n, m))
@@ -163,16 +165,23 @@ def propagate(x: np.ndarray, P: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: 
     dt_s : step, s; q_diag : (m,) diagonal of Q from :func:`process_noise_diag`
     """
     x_new, A, W = propagate_state_and_jacobians(x, gyro_rad_s, accel_m_s2, dt_s, layout)
-    P_new = A @ P @ A.T + (W * q_diag) @ W.T
+    m = W.shape[1]
+    P_new = A @ P @ A.T + (W * q_diag[:m]) @ W.T
+    constant = np.arange(layout.kinematic_size, layout.size)
+    P_new[constant, constant] += q_diag[m:]          # the field states' random walks (if any)
     return x_new, 0.5 * (P_new + P_new.T)
 
 
 def process_noise_diag(accel_sigma_m_s2, gyro_sigma_rad_s, gyro_bias_rw: float, accel_bias_rw: float,
-                       dt_s: float, layout: StateLayout) -> np.ndarray:
-    """Diagonal of Q: per-sample input variances, then bias random-walk variances over ``dt_s``."""
+                       dt_s: float, layout: StateLayout, earth_field_rw: float = 0.0,
+                       mag_bias_rw: float = 0.0) -> np.ndarray:
+    """Diagonal of Q: per-sample input variances, then bias random-walk variances over ``dt_s``, then
+    (layout with field states) the earth field's and the magnetometer bias's, G²."""
     q = [s * s for s in accel_sigma_m_s2] + [s * s for s in gyro_sigma_rad_s]
     if layout.has_bias:
         q += [gyro_bias_rw * gyro_bias_rw * dt_s] * 3 + [accel_bias_rw * accel_bias_rw * dt_s] * 3
+    if layout.has_mag_field:
+        q += [earth_field_rw * earth_field_rw * dt_s] * 3 + [mag_bias_rw * mag_bias_rw * dt_s] * 3
     return np.array(q)
 
 
@@ -185,8 +194,9 @@ class Propagator:
 
     def __init__(self, layout: StateLayout) -> None:
         self.layout = layout
-        n, m = layout.size, noise_inputs(layout)
+        n, m = layout.kinematic_size, noise_inputs(layout)   # constant states: see _with_constant_states
         self._n = n
+        self._q_constant = np.zeros(layout.size - n)
         self._M = np.zeros((n, n + m))
         self._M[:, :n] = np.eye(n)
         if layout.has_bias:
@@ -199,10 +209,12 @@ class Propagator:
         self._m_idx = np.array(to_m)
 
     def set_noise(self, q_diag: np.ndarray) -> None:
-        """Load Q's diagonal (change it whenever dt or the noise parameters change)."""
-        n = self._n
-        k = len(q_diag)
-        self._Pa[range(n, n + k), range(n, n + k)] = q_diag
+        """Load Q's diagonal (change it whenever dt or the noise parameters change): the noise
+        inputs', then (layouts with constant states) those states' own random-walk variances."""
+        n, m = self._n, noise_inputs(self.layout)
+        k = min(len(q_diag), m)
+        self._Pa[range(n, n + k), range(n, n + k)] = q_diag[:k]
+        self._q_constant = np.asarray(q_diag[m:], dtype=float)
 
     def step(self, x: np.ndarray, P: np.ndarray, gyro: list, accel: list, dt_s: float):
         """Returns fresh ``(x⁻ list, P⁻ array)``; the caller checks the list before keeping it."""
@@ -211,8 +223,25 @@ class Propagator:
         M = self._M
         M.put(self._m_idx, a_vals + rdt + g)
         Pa = self._Pa
-        Pa[:n, :n] = P
+        Pa[:n, :n] = P[:n, :n]     # the kinematic block (all of P unless there are field states)
         P_new = np.dot(np.dot(M, Pa), M.T)
         P_new = P_new + P_new.T   # not +=: an in-place add of its own transpose makes numpy copy first
         P_new *= 0.5
+        if P.shape[0] > n:
+            return self._with_constant_states(x, P, xs, P_new)
         return xs, P_new
+
+    def _with_constant_states(self, x: np.ndarray, P: np.ndarray, xs: list, P_kin: np.ndarray):
+        """States after the kinematic ones (the magnetic field's) are random walks: x⁺ = x, A = I and
+        no input noise, so only their cross-covariance with the kinematic states moves, by that
+        block's A: ``P⁺_kc = A P_kc``, ``P⁺_cc = P_cc + Q_c``; no 22-state product."""
+        n = self._n
+        cross = np.dot(self._M[:, :n], P[:n, n:])
+        P_new = np.empty_like(P)
+        P_new[:n, :n] = P_kin
+        P_new[:n, n:] = cross
+        P_new[n:, :n] = cross.T
+        P_new[n:, n:] = P[n:, n:]
+        k = np.arange(n, P.shape[0])
+        P_new[k, k] += self._q_constant
+        return xs + x[n:].tolist(), P_new

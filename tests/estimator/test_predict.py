@@ -7,13 +7,13 @@ from hypothesis import strategies as st
 
 from mavnav.estimator.predict import Propagator, process_noise_diag, propagate, propagate_state_and_jacobians
 from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler
-from mavnav.estimator.state import BIAS, THESIS
+from mavnav.estimator.state import BIAS, BIAS_MAG3, THESIS
 from tests.estimator.helpers import DT, REST_ACCEL, G, numeric_jacobian, random_state
 
-LAYOUTS = [THESIS, BIAS]
+LAYOUTS = [THESIS, BIAS, BIAS_MAG3]
 
 
-@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: f"{layout.name}{layout.size}")
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), dt=st.sampled_from([DT, 0.01, 0.05]))
 def test_A_and_W_against_central_differences(layout, seed, dt):
@@ -36,13 +36,13 @@ def test_A_and_W_against_central_differences(layout, seed, dt):
     np.testing.assert_allclose(W, numeric_jacobian(f_w, np.zeros(W.shape[1])), rtol=1e-6, atol=1e-8)
 
 
-@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: f"{layout.name}{layout.size}")
 def test_propagator_equals_the_plain_function(layout):
     rng = np.random.default_rng(7)
     x = random_state(rng, layout.size)
     M = rng.normal(size=(layout.size, layout.size))
     P = M @ M.T + np.eye(layout.size)
-    q = process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, layout)
+    q = process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, layout, 1e-3, 1e-4)
     prop = Propagator(layout)
     prop.set_noise(q)
     for _ in range(5):
@@ -59,13 +59,13 @@ def _run(layout, gyro, accel, seconds, x0=None):
     if x0 is None:
         x[6] = 1.0
     P = np.eye(layout.size)
-    q = np.zeros(12 if layout.has_bias else 6)
+    q = np.zeros(layout.size - 4 if layout.has_bias else 6)     # 12, or 18 with the field states
     for _ in range(round(seconds / DT)):
         x, P = propagate(x, P, np.asarray(gyro, float), np.asarray(accel, float), DT, q, layout)
     return x
 
 
-@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: layout.name)
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda layout: f"{layout.name}{layout.size}")
 def test_sixty_seconds_at_rest_change_nothing(layout):
     """The sign convention at rest: specific force −g on z cancels gⁿ = +g (SPEC.md §3)."""
     x0 = np.zeros(layout.size)

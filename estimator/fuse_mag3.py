@@ -1,0 +1,59 @@
+"""3-axis magnetometer fusion policy (model ``bias``, ``mag_fusion = "3axis"``), PX4 ekf2 style.
+
+The math is in estimator/measurements/mag_field.py (``h = C_bn(q)ᵀ E + b``) and
+mag_declination.py; this module holds what the filter does around it, as pure functions:
+
+- the field states start (and restart after a divergence reset) from the first sample fused:
+  ``E = C_bn(q) (m − b)``, with the covariance that this reset implies (E correlated with the
+  attitude and the bias it was computed from), so the first updates see no false certainty;
+- a disturbed field (motor currents, steel) shows as a magnitude or an inclination unlike the
+  earth-field states: the sample's noise grows with the misfit and beyond the limits it is refused,
+  with the same scale as the heading fusion's (estimator/measurements/mag_yaw.disturbance_scale),
+  but measured against the learnt field and with the bias taken off.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mavnav.estimator.lever_arm import rotated_arm
+from mavnav.estimator.measurements import mag_declination, mag_field
+from mavnav.estimator.measurements.mag_yaw import disturbance_scale
+from mavnav.estimator.state import EARTH_FIELD, MAG_BIAS, QUAT
+
+FIELD_MODEL, DECLINATION_MODEL = mag_field, mag_declination   # the measurement models the filter fuses
+
+
+def field_state_reset(x: np.ndarray, P: np.ndarray, mag_frd: np.ndarray, field_var_g2: float):
+    """``(x⁺, P⁺)`` with the earth-field states set from one sample, fresh arrays.
+
+    ``E = g(q, b) = C_bn(q) (m − b)``; every other state is kept. Linearised,
+    ``P⁺ = G P Gᵀ + C R Cᵀ`` where G is the identity except E's rows, ``[∂g/∂q, −C, 0]``, and R
+    the sample's noise (``field_var_g2`` per axis, G²).
+    """
+    m = np.asarray(mag_frd, dtype=float) - x[MAG_BIAS]
+    earth, jac_q = rotated_arm(x[QUAT], m)
+    c_bn = np.column_stack([rotated_arm(x[QUAT], e)[0] for e in np.eye(3)])
+    n = len(x)
+    G = np.eye(n)
+    G[EARTH_FIELD] = 0.0
+    G[EARTH_FIELD, QUAT] = jac_q
+    G[EARTH_FIELD, MAG_BIAS] = -c_bn
+    x_new = x.copy()
+    x_new[EARTH_FIELD] = earth
+    P_new = G @ P @ G.T
+    P_new[EARTH_FIELD, EARTH_FIELD] += field_var_g2 * (c_bn @ c_bn.T)
+    return x_new, 0.5 * (P_new + P_new.T)
+
+
+def _magnitude_and_inclination(field_ned: np.ndarray) -> tuple[float, float]:
+    return float(np.linalg.norm(field_ned)), math.atan2(float(field_ned[2]), math.hypot(*field_ned[:2]))
+
+
+def field_misfit_scale(x: np.ndarray, mag_frd: np.ndarray) -> float:
+    """Factor on the sample's noise for its misfit to the earth-field states; ``inf``: refuse it."""
+    m = np.asarray(mag_frd, dtype=float) - x[MAG_BIAS]
+    measured = rotated_arm(x[QUAT], m)[0]
+    return disturbance_scale(*_magnitude_and_inclination(measured), *_magnitude_and_inclination(x[EARTH_FIELD]))
