@@ -143,10 +143,11 @@ def sonar_samples(truth: TruthArrays, rng: np.random.Generator, e: SonarErrors):
 
 
 def run_once(name: str, seed: int, model: str, params: FilterParams, update_attitude: bool, gate: bool,
-             delay_compensation: bool | None = None) -> dict:
+             delay_compensation: bool | None = None, mag_fusion: str | None = None) -> dict:
     """One simulated run; returns errors (RMS, max) and NEES per group.
 
-    ``delay_compensation`` None: as ``mavnav`` configures it (on for model bias, off for thesis).
+    ``delay_compensation`` None: as ``mavnav`` configures it (on for model bias, off for thesis);
+    ``mag_fusion`` None: the filter's default (3axis for model bias).
     """
     truth = truth_arrays(name)
     field, declination = earth()
@@ -156,7 +157,7 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     imu = imu_samples(truth, np.random.default_rng(rng.integers(2**63)), imu_errors, field)
     fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), gps_errors, origin)
     ranges = sonar_samples(truth, np.random.default_rng(rng.integers(2**63)), SonarErrors())
-    ekf = Ekf(EkfOptions(model=model, gate=gate, update_attitude=update_attitude), params)
+    ekf = Ekf(EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion), params)
     compensate = model == "bias" if delay_compensation is None else delay_compensation
     pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate))
     gi = si = 0

@@ -218,9 +218,14 @@ def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
               "`resets`: our ODOMETRY reset_counter at the end.", "",
               "Yardsticks: ArduPilot's DCM (AHR2) against its EKF3; and how far each log's EKF is from the log's "
               "own sensors: its GPS fixes (horizontal, offset removed) and, for PX4, its tilt-compensated "
-              "magnetometer heading with EKF2's own declination. A filter fed only those sensors cannot be "
-              "expected nearer to that EKF than they are (EKF2 on sample_log_small carried its yaw and position "
-              "from before the log started).", "",
+              "magnetometer heading with EKF2's own declination (and EKF2's saved bias EKF2_MAGBIAS_*, as ekf2 "
+              "applies it), and its gyros (yaw dead-reckoned from the EKF's first attitude). A filter fed only "
+              "those sensors cannot be expected nearer to that EKF than they are. EKF2 on sample_log_small "
+              "entered the log with a gyro z bias of 0.078 rad/s (estimator_sensor_bias) that the log's three "
+              "gyros (+0.4° over the log) and its magnetometer (heading constant ±1°) contradict: its yaw turns "
+              "12° while they say the vehicle did not, so its yaw target (≤ 3°) is out of reach of any filter "
+              "fed this log. Model bias fuses the magnetometer's 3 axes with earth-field and bias states "
+              "(`estimator.mag_fusion = \"3axis\"`); `\"heading\"` is the thesis's tilt-compensated heading.", "",
               "| log | IMU Hz | model | horizontal m | (max) | down m | velocity m/s | roll/pitch ° | yaw ° | resets "
               "| targets (bias) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     notes = []

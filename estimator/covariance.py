@@ -36,7 +36,13 @@ def initial_covariance(layout: StateLayout, x: np.ndarray, s: InitialSigmas) -> 
 
 def widened(P: np.ndarray, q: np.ndarray, att_sigma_rad: float, vel_sigma_m_s: float,
             pos_sigma_m: float) -> np.ndarray:
-    """P with at least these σ (rad per body axis, m/s, m); larger variances kept, diagonal added only."""
+    """P with at least these σ (rad per body axis, m/s, m); variances already larger are kept.
+
+    For an input known to be wrong by an unknown amount (a saturated IMU): the propagation went on
+    with clipped readings, so the state may be far off; wide variances let the next GPS and
+    magnetometer updates pull it back instead of being gated out. Only diagonal variance is
+    added, so P stays symmetric positive definite.
+    """
     P = P.copy()
     for block, sigma in ((POS, pos_sigma_m), (VEL, vel_sigma_m_s)):
         idx = np.arange(block.start, block.stop)
@@ -47,6 +53,16 @@ def widened(P: np.ndarray, q: np.ndarray, att_sigma_rad: float, vel_sigma_m_s: f
         extra = np.maximum(0.0, att_sigma_rad * att_sigma_rad - att_var)
         P[QUAT, QUAT] += 0.25 * xi @ np.diag(extra) @ xi.T
     return P
+
+
+def with_state_reset(x: np.ndarray, P: np.ndarray, k: int, value: float, sigma: float):
+    """``(x, P)`` with state ``k`` set to ``value`` (σ ``sigma``) and its correlations dropped, fresh arrays."""
+    x, P = x.copy(), P.copy()
+    x[k] = value
+    P[k, :] = 0.0
+    P[:, k] = 0.0
+    P[k, k] = sigma ** 2
+    return x, P
 
 
 def healthy(P: np.ndarray) -> bool:

@@ -5,14 +5,8 @@ absurd reaches x or P), the innovation gate, the GPS gate timeout, quaternion re
 and divergence resets. When to call which fusion (sensor rates, priorities, sonar vs baro) is
 the pipeline's policy.
 
-GPS gate timeout (documented policy): while every GPS position fix fails the gate for longer
-than ``gate_timeout_s`` (measured on the fixes' own timestamps), the filter resets position and
-velocity to GPS, but only once the last refused fixes agree with each other on one
-constant-velocity track (estimator/gps_glitch.py), so a glitching receiver cannot make a
-sawtooth of resets; each reset increments ``reset_counter`` and is described, with the size of
-the jump, in ``last_reset`` / ``last_reset_reason``. A single 50 m jump is thus rejected; a real
-step (e.g. GPS re-acquired far away after dead reckoning) is accepted through a reset after the
-timeout.
+The GPS gate timeout's policy and arithmetic: estimator/gps_glitch.py; the covariance
+bookkeeping: estimator/covariance.py; 3-axis magnetometer fusion: estimator/fuse_mag3.py.
 """
 
 from __future__ import annotations
@@ -25,7 +19,8 @@ import numpy as np
 from mavnav.estimator import covariance, fuse_mag3, kalman
 from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
 from mavnav.estimator.fusion_plan import FusionPlan, make_plan
-from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consistent_track, reset_to_track
+from mavnav.estimator.gps_glitch import RefusedFixes, ResetRecord, reset_to_track
+from mavnav.estimator.input_checks import imu_refusal, real_or_nan
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.options import EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, with_changes
@@ -35,17 +30,9 @@ from mavnav.estimator.small_gain import gain_terms
 from mavnav.estimator.state import POS, QUAT, VEL, layout_for
 from mavnav.estimator.status import FusionStatus, PredictStatus
 
-GYRO_LIMIT_RAD_S = 20.0       # > 3x the ADIS16407's ±350 °/s: anything beyond is a broken frame
-ACCEL_LIMIT_M_S2 = 400.0      # > 2x its ±18 g
 QUAT_NORM_TOLERANCE = 0.1
 
 DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe as defaults
-
-
-def _real(value) -> float:
-    """A measurement as a float; NaN (refused as non-finite) for anything that is not a real number,
-    e.g. the complex height of a negative pressure."""
-    return float(value) if isinstance(value, (int, float, np.floating, np.integer)) else math.nan
 
 
 class Ekf:
@@ -54,7 +41,8 @@ class Ekf:
 
     def __init__(self, options: EkfOptions = DEFAULT_OPTIONS, params: FilterParams = FilterParams()) -> None:
         self.options = options
-        self.layout = layout_for(options.model, options.mag_fusion)
+        mag_fusion = options.mag_fusion or ("3axis" if options.model == "bias" else "heading")
+        self.layout = layout_for(options.model, mag_fusion)
         self.params = params
         self._tilt = options.model == "bias" if options.sonar_tilt_correct is None else options.sonar_tilt_correct
         n = self.layout.size
@@ -70,8 +58,7 @@ class Ekf:
         self._gyro = [0.0, 0.0, 0.0]
         self._sigmas = InitialSigmas()
         self._last_good_x = self.x.copy()
-        self._gps_rejecting_since_us: int | None = None
-        self._refused_fixes: list = []
+        self._refused = RefusedFixes()
         self.last_reset: ResetRecord | None = None
         self._propagator = Propagator(self.layout)
         self._q_dt = math.nan
@@ -98,7 +85,7 @@ class Ekf:
         self._sigmas = sigmas
         self.initialized = True
         self._last_good_x = self.x.copy()
-        self._gps_rejecting_since_us = None
+        self._refused.clear()
         self._field_set = False
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
@@ -126,17 +113,7 @@ class Ekf:
         """
         gyro = [float(v) for v in gyro_rad_s]
         accel = [float(v) for v in accel_m_s2]
-        gx, gy, gz = gyro
-        ax, ay, az = accel
-        reason = ""
-        if not self.initialized:
-            reason = "not initialised"
-        elif not math.isfinite(gx + gy + gz + ax + ay + az + dt_s):  # a sum is finite iff every term is
-            reason = "non-finite"
-        elif not 0.0 < dt_s <= self.options.max_dt_s:
-            reason = f"dt {dt_s:g} s outside (0, {self.options.max_dt_s:g}]"
-        elif max(abs(gx), abs(gy), abs(gz)) > GYRO_LIMIT_RAD_S or max(abs(ax), abs(ay), abs(az)) > ACCEL_LIMIT_M_S2:
-            reason = "beyond sensor range"
+        reason = imu_refusal(self.initialized, gyro, accel, dt_s, self.options.max_dt_s)
         if reason:
             self.rejected["imu"] += self.initialized
             return PredictStatus(t_us, dt_s, False, reason)
@@ -184,21 +161,14 @@ class Ekf:
         status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic, r_diag,
                                    (self.options.gps_offset_frd_m,))
         if status.fused or status.reason != "gate":
-            self._gps_rejecting_since_us = None
+            self._refused.clear()
             return status
         r = self._plans["gps_pos"].r_diag if r_diag is None else r_diag
-        if self._gps_rejecting_since_us is None:
-            self._gps_rejecting_since_us = t_us
-            self._refused_fixes = []
-        keep_us = t_us - round(1.25 * CONSISTENT_SPAN_S * 1e6)      # the last ~1 s of refused fixes
-        self._refused_fixes = [*(f for f in self._refused_fixes[-64:] if f[0] >= keep_us), (t_us, z, r)]
-        if (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            track = consistent_track(self._refused_fixes)
-            if track is not None:
-                self._reset_to_gps(*track, r, t_us)
-                self._gps_rejecting_since_us = None
-                return status._replace(fused=True, reason="reset")
-        return status
+        track = self._refused.note(t_us, z, r, self.params.gate_timeout_s)
+        if track is None:
+            return status
+        self._reset_to_gps(*track, r, t_us)
+        return status._replace(fused=True, reason="reset")
 
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int, r_diag: list[float] | None = None) -> FusionStatus:
         """GPS horizontal velocity (north, east), m/s; ``r_diag`` as for :meth:`fuse_gps_position`."""
@@ -208,7 +178,7 @@ class Ekf:
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
-        z = _real(range_m)
+        z = real_or_nan(range_m)
         if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, 1, "out of range")
         return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic,
@@ -216,7 +186,7 @@ class Ekf:
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
-        return self._fuse_scalar("baro", baro_height, _real(height_m), t_us, self._frozen_kinematic)
+        return self._fuse_scalar("baro", baro_height, real_or_nan(height_m), t_us, self._frozen_kinematic)
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """Fuse a magnetometer sample (gauss, body FRD): by default tilt-compensate it with the current
@@ -255,7 +225,7 @@ class Ekf:
 
     def fuse_yaw(self, yaw_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
-        return self._fuse_scalar("mag", mag_yaw, _real(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
+        return self._fuse_scalar("mag", mag_yaw, real_or_nan(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
 
     def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
         """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""
@@ -361,13 +331,7 @@ class Ekf:
 
     def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
         """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
-        NED velocity (m/s) and each position axis (m). Variances already larger are kept.
-
-        For an input known to be wrong by an unknown amount (a saturated IMU): the propagation
-        went on with clipped readings, so the state may be far off; wide variances let the next
-        GPS and magnetometer updates pull it back instead of being gated out. Only diagonal
-        variance is added, so P stays symmetric positive definite.
-        """
+        NED velocity (m/s) and each position axis (m) (:func:`mavnav.estimator.covariance.widened`)."""
         if self.initialized:
             self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m)
 
@@ -404,17 +368,12 @@ class Ekf:
         For a height source that must win over the estimate (the sonar re-admitted after the
         barometer held the height); ``reset_counter`` increments so the autopilot sees the jump.
         """
-        x, P = self.x.copy(), self.P.copy()
-        jump_m = abs(pos_down_m - float(x[2]))
-        x[2] = pos_down_m
-        P[2, :] = 0.0
-        P[:, 2] = 0.0
-        P[2, 2] = sigma_m ** 2
-        self.x, self.P = x, P
+        jump_m = abs(pos_down_m - float(self.x[2]))
+        self.x, self.P = covariance.with_state_reset(self.x, self.P, 2, pos_down_m, sigma_m)
         self.reset_counter += 1
         self.last_reset_reason = reason
         self.last_reset = ResetRecord(0, reason, jump_m, 0.0)
-        self._last_good_x = x.copy()
+        self._last_good_x = self.x.copy()
 
     # -- outputs -------------------------------------------------------------------------------
     @property

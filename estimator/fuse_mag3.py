@@ -10,6 +10,14 @@ mag_declination.py; this module holds what the filter does around it, as pure fu
   earth-field states: the sample's noise grows with the misfit and beyond the limits it is refused,
   with the same scale as the heading fusion's (estimator/measurements/mag_yaw.disturbance_scale),
   but measured against the learnt field and with the bias taken off.
+
+The compass-bias prior (``InitialSigmas.mag_bias_g``) is 5 mG: a calibrated compass (ArduPilot's
+COMPASS_OFS, PX4's CAL_MAG*/EKF2_MAGBIAS_* already applied). With 20 mG the simulated circle
+(seed 2, a compass without bias) converged to a wrong horizontal bias (43 mG at σ 3 mG) and a
+0.024 rad/s gyro z bias, 15.6° yaw RMS: level flight observes the body-z bias and the down field
+only as their sum, and a wide prior lets the pair trade against yaw in banked turns. ekf2 keeps
+the bias from learning when it is not observable (heading fusion on the ground, EKF2_MAG_YAWLIM);
+that gating is not built here.
 """
 
 from __future__ import annotations

@@ -10,6 +10,14 @@ least-squares line, in its own horizontal and vertical σ, and the speed plausib
 then takes that track's position, and its velocity when the fit knows the velocity better than
 the filter does (with a 3 m receiver 1 s of fixes rarely does: the GPS velocity update that
 follows sets it), and reports the size of both jumps.
+
+As the filter applies it (documented policy): while every GPS position fix fails the gate for
+longer than ``gate_timeout_s`` (measured on the fixes' own timestamps), the filter resets position
+and velocity to GPS, but only once the last refused fixes agree on one track
+(:class:`RefusedFixes`), so a glitching receiver cannot make a sawtooth of resets; each reset
+increments ``reset_counter`` and is described, with the size of the jump, in ``last_reset`` /
+``last_reset_reason``. A single 50 m jump is thus rejected; a real step (e.g. GPS re-acquired far
+away after dead reckoning) is accepted through a reset after the timeout.
 """
 
 from __future__ import annotations
@@ -33,6 +41,32 @@ class ResetRecord:
     reason: str
     position_jump_m: float
     velocity_jump_m_s: float
+
+
+class RefusedFixes:
+    """The gate-refused GPS fixes of the current refusal spell: when it began and its last ~1 s."""
+
+    def __init__(self) -> None:
+        self.since_us: int | None = None
+        self._fixes: list = []
+
+    def clear(self) -> None:
+        """A fix was fused (or the filter restarted): the spell is over."""
+        self.since_us = None
+
+    def note(self, t_us: int, pos_ned: np.ndarray, r_diag: list[float], timeout_s: float):
+        """Record one refused fix; after ``timeout_s`` of refusals return the consistent track to
+        reset to (:func:`consistent_track`; the spell then ends), else None."""
+        if self.since_us is None:
+            self.since_us, self._fixes = t_us, []
+        keep_us = t_us - round(1.25 * CONSISTENT_SPAN_S * 1e6)      # the last ~1 s of refused fixes
+        self._fixes = [*(f for f in self._fixes[-64:] if f[0] >= keep_us), (t_us, pos_ned, r_diag)]
+        if (t_us - self.since_us) / 1e6 < timeout_s:
+            return None
+        track = consistent_track(self._fixes)
+        if track is not None:
+            self.since_us = None
+        return track
 
 
 def consistent_track(fixes: list[tuple[int, np.ndarray, list[float]]]):

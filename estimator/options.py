@@ -18,7 +18,7 @@ class EkfOptions:
     max_dt_s: float = 0.1
     gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
     sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
-    mag_fusion: str = "heading"   # model bias: "3axis" adds earth-field and mag-bias states (fuse_mag3.py)
+    mag_fusion: str | None = None   # None: "3axis" for model bias (field states, fuse_mag3.py), thesis "heading"
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,4 +33,4 @@ class InitialSigmas:
     gyro_bias_rad_s: float = 0.01
     accel_bias_m_s2: float = 0.1
     quat_norm: float = 1e-3   # small variance along q itself keeps P strictly positive definite
-    mag_bias_g: float = 0.02  # 3axis: a calibrated compass's residual hard iron, gauss (ekf2 starts at 0.05)
+    mag_bias_g: float = 0.005  # 3axis: a calibrated compass's residual hard iron, gauss (see fuse_mag3.py)

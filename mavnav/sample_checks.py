@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from mavnav.drivers.samples import GpsFix, ImuSample
-from mavnav.estimator.ekf import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S
+from mavnav.estimator.input_checks import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S
 
 MAG_LIMIT_GAUSS = 16.0
 PRESSURE_MIN_PA = 1_000.0         # ≈ 31 km up

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mavnav.estimator.ekf import Ekf, EkfOptions
+from mavnav.estimator.ekf import Ekf, EkfOptions, InitialSigmas
 from mavnav.estimator.fuse_mag3 import field_misfit_scale, field_state_reset
 from mavnav.estimator.measurements import mag_declination, mag_field
 from mavnav.estimator.quaternion import quat_from_euler, quat_to_dcm, wrap_pi, yaw_from_quat
@@ -66,7 +66,8 @@ def _turning_flight(mag_fusion: str, bias_g, seconds: float = 120.0) -> tuple[Ek
     yaw error over the second half, deg."""
     ekf = Ekf(EkfOptions(model="bias", mag_fusion=mag_fusion))
     rate, dt = 0.3, 0.01
-    ekf.initialize(np.zeros(3), np.zeros(3), quat_from_euler(0.0, 0.0, 0.0))
+    # an uncalibrated compass: the default 5 mG prior is for a calibrated one
+    ekf.initialize(np.zeros(3), np.zeros(3), quat_from_euler(0.0, 0.0, 0.0), InitialSigmas(mag_bias_g=0.03))
     decl = math.atan2(EARTH_NED_G[1], EARTH_NED_G[0])
     rng = np.random.default_rng(5)
     errors = []
