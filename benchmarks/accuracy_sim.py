@@ -147,7 +147,7 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     """One simulated run; returns errors (RMS, max) and NEES per group.
 
     ``delay_compensation`` None: as ``mavnav`` configures it (on for model bias, off for thesis);
-    ``mag_fusion`` None: the filter's default (3axis for model bias).
+    ``mag_fusion`` None: the filter's default (heading).
     """
     truth = truth_arrays(name)
     field, declination = earth()
@@ -157,7 +157,8 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     imu = imu_samples(truth, np.random.default_rng(rng.integers(2**63)), imu_errors, field)
     fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), gps_errors, origin)
     ranges = sonar_samples(truth, np.random.default_rng(rng.integers(2**63)), SonarErrors())
-    ekf = Ekf(EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion), params)
+    options = EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion or "heading")
+    ekf = Ekf(options, params)
     compensate = model == "bias" if delay_compensation is None else delay_compensation
     pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate))
     gi = si = 0

@@ -224,8 +224,8 @@ def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
               "entered the log with a gyro z bias of 0.078 rad/s (estimator_sensor_bias) that the log's three "
               "gyros (+0.4° over the log) and its magnetometer (heading constant ±1°) contradict: its yaw turns "
               "12° while they say the vehicle did not, so its yaw target (≤ 3°) is out of reach of any filter "
-              "fed this log. Model bias fuses the magnetometer's 3 axes with earth-field and bias states "
-              "(`estimator.mag_fusion = \"3axis\"`); `\"heading\"` is the thesis's tilt-compensated heading.", "",
+              "fed this log. Magnetometer: the config's `estimator.mag_fusion` (heading; 3axis is an option, "
+              "benchmarks/mag_fusion.md).", "",
               "| log | IMU Hz | model | horizontal m | (max) | down m | velocity m/s | roll/pitch ° | yaw ° | resets "
               "| targets (bias) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     notes = []

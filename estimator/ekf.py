@@ -41,8 +41,7 @@ class Ekf:
 
     def __init__(self, options: EkfOptions = DEFAULT_OPTIONS, params: FilterParams = FilterParams()) -> None:
         self.options = options
-        mag_fusion = options.mag_fusion or ("3axis" if options.model == "bias" else "heading")
-        self.layout = layout_for(options.model, mag_fusion)
+        self.layout = layout_for(options.model, options.mag_fusion)
         self.params = params
         self._tilt = options.model == "bias" if options.sonar_tilt_correct is None else options.sonar_tilt_correct
         n = self.layout.size

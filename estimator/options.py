@@ -18,7 +18,7 @@ class EkfOptions:
     max_dt_s: float = 0.1
     gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
     sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
-    mag_fusion: str | None = None   # None: "3axis" for model bias (field states, fuse_mag3.py), thesis "heading"
+    mag_fusion: str = "heading"   # model bias may take "3axis": field states (fuse_mag3.py); the thesis: heading
 
 
 @dataclass(frozen=True, slots=True)

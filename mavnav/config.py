@@ -92,7 +92,7 @@ class EstimatorConfig:
     declination_deg: float = setting(0.0, min=-180.0, max=180.0, unit="deg")
     declination_from_wmm: bool = setting(False, doc="take the declination from the WMM at the first fix instead")
     mag_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
-    mag_fusion: str = setting("3axis", choices=("heading", "3axis"),
+    mag_fusion: str = setting("heading", choices=("heading", "3axis"),
                               doc="model bias: 3axis fuses the field with earth-field and compass-bias states "
                                   "(PX4 ekf2 style); heading: the tilt-compensated heading (the thesis's way)")
     baro_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
