@@ -121,3 +121,16 @@ def test_bad_preset_value_names_key(tmp_path):
                     'accel_density_m_s2_rthz = [1e-3, 1e-3, 1e-3]\n')
     with pytest.raises(ConfigError, match="not both"):
         load_preset(path, 819.2)
+
+
+@pytest.mark.parametrize("model, fusion, states", [("bias", "3axis", 22), ("bias", "heading", 16),
+                                                   ("thesis", "3axis", 10)])
+def test_mag_fusion_setting_reaches_the_filter(repo, model, fusion, states):
+    """estimator.mag_fusion picks the layout for model bias; the thesis keeps its heading fusion."""
+    from dataclasses import replace
+
+    from mavnav.bridge.app import build_ekf
+
+    config = load_config(repo / "config" / "sitl.toml")
+    config = replace(config, estimator=replace(config.estimator, model=model, mag_fusion=fusion))
+    assert build_ekf(config).layout.size == states
