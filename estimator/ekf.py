@@ -18,7 +18,8 @@ import numpy as np
 
 from mavnav.estimator import covariance, fuse_mag3, kalman
 from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
-from mavnav.estimator.fusion_plan import FusionPlan, make_plan
+from mavnav.estimator.fusion_plan import REPORT_GATE_SIGMA, FusionPlan, make_plan
+from mavnav.estimator.gate import chi2_threshold
 from mavnav.estimator.gps_glitch import RefusedFixes, ResetRecord, reset_to_track
 from mavnav.estimator.input_checks import imu_refusal, real_or_nan
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
@@ -218,9 +219,14 @@ class Ekf:
         scale = fuse_mag3.field_misfit_scale(self.x, mag)
         if scale == math.inf:
             return self._refuse("mag", t_us, 3, "field disturbed")
+        y, s = fuse_mag3.heading_test(self.x, self.P, mag, declination_rad, self.params.mag_yaw_sigma_rad ** 2 * scale)
+        gate = self.options.gate and self.params.gate_sigma > 0
+        heading_ratio = y * y / s / chi2_threshold(self.params.gate_sigma if gate else REPORT_GATE_SIGMA, 1)
+        if gate and not heading_ratio <= 1.0:
+            return self._gated("mag", t_us, (y,), (s,), heading_ratio)
         status = self._fuse_vector("mag", fuse_mag3.FIELD_MODEL, mag, t_us, None, [var * scale] * 3)
         self._fuse_scalar("mag_decl", fuse_mag3.DECLINATION_MODEL, float(declination_rad), t_us, None, wrap=True)
-        return status
+        return status._replace(test_ratio=max(status.test_ratio, heading_ratio))
 
     def fuse_yaw(self, yaw_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""

@@ -9,7 +9,11 @@ mag_declination.py; this module holds what the filter does around it, as pure fu
 - a disturbed field (motor currents, steel) shows as a magnitude or an inclination unlike the
   earth-field states: the sample's noise grows with the misfit and beyond the limits it is refused,
   with the same scale as the heading fusion's (estimator/measurements/mag_yaw.disturbance_scale),
-  but measured against the learnt field and with the bias taken off.
+  but measured against the learnt field and with the bias taken off;
+- the heading the sample implies (tilt-compensated, bias removed) is tested against the yaw as the
+  heading fusion tests it (:func:`heading_test`, 1 degree of freedom): a 3-vector gate alone lets a
+  compass turned 40° through (its horizontal misfit spreads over three degrees of freedom, ~0.6 of
+  the gate at 0.03 G), so it would neither be refused nor lower the ODOMETRY quality.
 
 The compass-bias prior (``InitialSigmas.mag_bias_g``) is 5 mG: a calibrated compass (ArduPilot's
 COMPASS_OFS, PX4's CAL_MAG*/EKF2_MAGBIAS_* already applied). With 20 mG the simulated circle
@@ -26,9 +30,11 @@ import math
 
 import numpy as np
 
+from mavnav.estimator.covariance import pose_covariance
 from mavnav.estimator.lever_arm import rotated_arm
 from mavnav.estimator.measurements import mag_declination, mag_field
-from mavnav.estimator.measurements.mag_yaw import disturbance_scale
+from mavnav.estimator.measurements.mag_yaw import disturbance_scale, yaw_from_magnetometer
+from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.estimator.state import EARTH_FIELD, MAG_BIAS, QUAT
 
 FIELD_MODEL, DECLINATION_MODEL = mag_field, mag_declination   # the measurement models the filter fuses
@@ -65,3 +71,12 @@ def field_misfit_scale(x: np.ndarray, mag_frd: np.ndarray) -> float:
     m = np.asarray(mag_frd, dtype=float) - x[MAG_BIAS]
     measured = rotated_arm(x[QUAT], m)[0]
     return disturbance_scale(*_magnitude_and_inclination(measured), *_magnitude_and_inclination(x[EARTH_FIELD]))
+
+
+def heading_test(x: np.ndarray, P: np.ndarray, mag_frd: np.ndarray, declination_rad: float,
+                 heading_var_rad2: float) -> tuple[float, float]:
+    """``(innovation rad, innovation variance rad²)`` of the heading the sample implies against the
+    yaw state: the sample less the bias, tilt-compensated with the current roll/pitch."""
+    roll, pitch, yaw = euler_from_quat(x[QUAT])
+    measured = yaw_from_magnetometer(np.asarray(mag_frd, dtype=float) - x[MAG_BIAS], roll, pitch, declination_rad)
+    return wrap_pi(measured - yaw), float(pose_covariance(x, P)[5, 5]) + heading_var_rad2

@@ -92,3 +92,23 @@ def test_3axis_fusion_learns_a_hard_iron_bias_that_heading_fusion_turns_into_yaw
     assert three.x[MAG_BIAS][2] + three.x[EARTH_FIELD][2] == pytest.approx(bias[2] + EARTH_NED_G[2], abs=0.005)
     _, heading_yaw_deg = _turning_flight("heading", bias)
     assert three_yaw_deg < 0.5 and heading_yaw_deg > 3.0   # the bias turns with the body: a wandering heading
+
+
+@pytest.mark.parametrize("mag_fusion", ["heading", "3axis"])
+def test_a_compass_turned_45_degrees_is_gated_by_either_fusion(mag_fusion):
+    """The 3-vector gate alone would pass it (~0.75 of the gate): the heading test must catch it.
+    (Later, as the yaw variance grows at rest, either fusion may take the compass again.)"""
+    ekf = Ekf(EkfOptions(model="bias", mag_fusion=mag_fusion))
+    decl = math.atan2(EARTH_NED_G[1], EARTH_NED_G[0])
+    ekf.initialize(np.zeros(3), np.zeros(3), quat_from_euler(0.0, 0.0, 0.0))
+    turn = quat_to_dcm(quat_from_euler(0.0, 0.0, math.radians(45.0))).T
+    statuses = []
+    for k in range(1, 801):
+        ekf.predict([0.0, 0.0, 0.0], REST_ACCEL, 0.01, k * 10_000)
+        if k % 10 == 0:
+            field = EARTH_NED_G if k <= 400 else turn @ EARTH_NED_G
+            ekf.fuse_gps_position(np.zeros(3), k * 10_000)
+            statuses.append(ekf.fuse_mag(field, decl, k * 10_000))
+    before, after = statuses[:40], statuses[40:45]
+    assert all(s.fused for s in before)
+    assert all(s.reason == "gate" and s.test_ratio > 1.0 for s in after)
