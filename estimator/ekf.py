@@ -5,14 +5,8 @@ absurd reaches x or P), the innovation gate, the GPS gate timeout, quaternion re
 and divergence resets. When to call which fusion (sensor rates, priorities, sonar vs baro) is
 the pipeline's policy.
 
-GPS gate timeout (documented policy): while every GPS position fix fails the gate for longer
-than ``gate_timeout_s`` (measured on the fixes' own timestamps), the filter resets position and
-velocity to GPS, but only once the last refused fixes agree with each other on one
-constant-velocity track (estimator/gps_glitch.py), so a glitching receiver cannot make a
-sawtooth of resets; each reset increments ``reset_counter`` and is described, with the size of
-the jump, in ``last_reset`` / ``last_reset_reason``. A single 50 m jump is thus rejected; a real
-step (e.g. GPS re-acquired far away after dead reckoning) is accepted through a reset after the
-timeout.
+The GPS gate timeout's policy and arithmetic: estimator/gps_glitch.py; the covariance
+bookkeeping: estimator/covariance.py; 3-axis magnetometer fusion: estimator/fuse_mag3.py.
 """
 
 from __future__ import annotations
@@ -22,41 +16,33 @@ import operator
 
 import numpy as np
 
-from mavnav.estimator import kalman
-from mavnav.estimator.fusion_plan import FusionPlan, make_plan
-from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consistent_track, reset_to_track
+from mavnav.estimator import covariance, fuse_mag3, kalman
+from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
+from mavnav.estimator.fusion_plan import REPORT_GATE_SIGMA, FusionPlan, make_plan
+from mavnav.estimator.gate import chi2_threshold
+from mavnav.estimator.gps_glitch import RefusedFixes, ResetRecord, reset_to_track
+from mavnav.estimator.input_checks import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S, imu_refusal, real_or_nan
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.options import EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, with_changes
 from mavnav.estimator.predict import Propagator, process_noise_diag
-from mavnav.estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
+from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.estimator.small_gain import gain_terms
-from mavnav.estimator.state import LAYOUTS, POS, QUAT, VEL
+from mavnav.estimator.state import POS, QUAT, VEL, layout_for
 from mavnav.estimator.status import FusionStatus, PredictStatus
 
-GYRO_LIMIT_RAD_S = 20.0       # > 3x the ADIS16407's ±350 °/s: anything beyond is a broken frame
-ACCEL_LIMIT_M_S2 = 400.0      # > 2x its ±18 g
-POS_VAR_LIMIT_M2 = 1.0e10     # covariance blow-up thresholds that trigger a reset
-VEL_VAR_LIMIT = 1.0e6
 QUAT_NORM_TOLERANCE = 0.1
 
 DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe as defaults
 
 
-def _real(value) -> float:
-    """A measurement as a float; NaN (refused as non-finite) for anything that is not a real number,
-    e.g. the complex height of a negative pressure."""
-    return float(value) if isinstance(value, (int, float, np.floating, np.integer)) else math.nan
-
-
 class Ekf:
-    """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states)."""
+    """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states; 22 with
+    3-axis magnetometer fusion, ``options.mag_fusion = "3axis"``)."""
 
     def __init__(self, options: EkfOptions = DEFAULT_OPTIONS, params: FilterParams = FilterParams()) -> None:
-        if options.model not in LAYOUTS:
-            raise ValueError(f"unknown model {options.model!r}; expected one of {sorted(LAYOUTS)}")
         self.options = options
-        self.layout = LAYOUTS[options.model]
+        self.layout = layout_for(options.model, options.mag_fusion)
         self.params = params
         self._tilt = options.model == "bias" if options.sonar_tilt_correct is None else options.sonar_tilt_correct
         n = self.layout.size
@@ -66,13 +52,13 @@ class Ekf:
         self.initialized = False
         self.reset_counter = 0
         self.failure_resets = 0      # divergence and GPS gate-timeout resets, not a sonar height re-admission
-        self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0}
+        self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0, "mag_decl": 0}
+        self._field_set = False      # 3axis: earth-field states taken from a sample since the last (re)start
         self.last_reset_reason = ""
         self._gyro = [0.0, 0.0, 0.0]
         self._sigmas = InitialSigmas()
         self._last_good_x = self.x.copy()
-        self._gps_rejecting_since_us: int | None = None
-        self._refused_fixes: list = []
+        self._refused = RefusedFixes()
         self.last_reset: ResetRecord | None = None
         self._propagator = Propagator(self.layout)
         self._q_dt = math.nan
@@ -99,20 +85,11 @@ class Ekf:
         self._sigmas = sigmas
         self.initialized = True
         self._last_good_x = self.x.copy()
-        self._gps_rejecting_since_us = None
+        self._refused.clear()
+        self._field_set = False
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
-        P = np.zeros((self.layout.size, self.layout.size))
-        P[POS, POS] = np.diag([s.pos_m ** 2, s.pos_m ** 2, (s.pos_m if s.pos_down_m is None else s.pos_down_m) ** 2])
-        P[VEL, VEL] = np.eye(3) * s.vel_m_s ** 2
-        q = x[QUAT]
-        xi = quat_left_matrix(q)[:, 1:]   # δq ≈ ½ Ξ δθ for a small body rotation δθ
-        att_var = np.diag([s.roll_pitch_rad ** 2, s.roll_pitch_rad ** 2, s.yaw_rad ** 2])
-        P[QUAT, QUAT] = 0.25 * xi @ att_var @ xi.T + s.quat_norm ** 2 * np.outer(q, q)
-        if self.layout.has_bias:
-            P[10:13, 10:13] = np.eye(3) * s.gyro_bias_rad_s ** 2
-            P[13:16, 13:16] = np.eye(3) * s.accel_bias_m_s2 ** 2
-        return P
+        return covariance.initial_covariance(self.layout, x, s)
 
     def set_params(self, changes: dict[str, float]) -> FilterParams:
         """Validate ``{MAVLink name: value}`` against the schema and swap them in at once.
@@ -143,7 +120,9 @@ class Ekf:
         if not (self.initialized and 0.0 < dt_s <= self.options.max_dt_s and -g_lim <= gx <= g_lim
                 and -g_lim <= gy <= g_lim and -g_lim <= gz <= g_lim and -a_lim <= ax <= a_lim
                 and -a_lim <= ay <= a_lim and -a_lim <= az <= a_lim):
-            return self._refused_imu(gyro, accel, dt_s, t_us)
+            self.rejected["imu"] += self.initialized
+            return PredictStatus(t_us, dt_s, False,
+                                 imu_refusal(self.initialized, gyro, accel, dt_s, self.options.max_dt_s))
         if extra_gyro_var is not None or extra_accel_var is not None:
             q = self._process_noise(dt_s, samples)
             q[0:3] += extra_accel_var if extra_accel_var is not None else 0.0
@@ -169,23 +148,10 @@ class Ekf:
         self._gyro = gyro
         return PredictStatus(t_us, dt_s, True)
 
-    def _refused_imu(self, gyro: list, accel: list, dt_s: float, t_us: int) -> PredictStatus:
-        """The status of an IMU input :meth:`predict` refuses, with the first reason that applies."""
-        if not self.initialized:
-            reason = "not initialised"
-        elif not math.isfinite(sum(gyro) + sum(accel) + dt_s):  # a sum is finite iff every term is
-            reason = "non-finite"
-        elif not 0.0 < dt_s <= self.options.max_dt_s:
-            reason = f"dt {dt_s:g} s outside (0, {self.options.max_dt_s:g}]"
-        else:
-            reason = "beyond sensor range"
-        self.rejected["imu"] += self.initialized
-        return PredictStatus(t_us, dt_s, False, reason)
-
     def _process_noise(self, dt_s: float, samples: int = 1) -> np.ndarray:
         p = self.params
         q = process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt_s,
-                               self.layout)
+                               self.layout, p.earth_field_rw, p.mag_bias_rw)
         if samples != 1:
             q[0:6] /= samples      # the mean of n samples: per-sample variance / n
         return q
@@ -201,21 +167,14 @@ class Ekf:
         status = self._fuse_vector("gps_pos", gps_position, z, t_us, self._frozen_kinematic, r_diag,
                                    (self.options.gps_offset_frd_m,))
         if status.fused or status.reason != "gate":
-            self._gps_rejecting_since_us = None
+            self._refused.clear()
             return status
         r = self._plans["gps_pos"].r_diag if r_diag is None else r_diag
-        if self._gps_rejecting_since_us is None:
-            self._gps_rejecting_since_us = t_us
-            self._refused_fixes = []
-        keep_us = t_us - round(1.25 * CONSISTENT_SPAN_S * 1e6)      # the last ~1 s of refused fixes
-        self._refused_fixes = [*(f for f in self._refused_fixes[-64:] if f[0] >= keep_us), (t_us, z, r)]
-        if (t_us - self._gps_rejecting_since_us) / 1e6 >= self.params.gate_timeout_s:
-            track = consistent_track(self._refused_fixes)
-            if track is not None:
-                self._reset_to_gps(*track, r, t_us)
-                self._gps_rejecting_since_us = None
-                return status._replace(fused=True, reason="reset")
-        return status
+        track = self._refused.note(t_us, z, r, self.params.gate_timeout_s)
+        if track is None:
+            return status
+        self._reset_to_gps(*track, r, t_us)
+        return status._replace(fused=True, reason="reset")
 
     def fuse_gps_velocity(self, vel_ne_m_s: np.ndarray, t_us: int, r_diag: list[float] | None = None) -> FusionStatus:
         """GPS horizontal velocity (north, east), m/s; ``r_diag`` as for :meth:`fuse_gps_position`."""
@@ -225,7 +184,7 @@ class Ekf:
 
     def fuse_sonar(self, range_m: float, t_us: int) -> FusionStatus:
         """Sonar range (m), refused outside ``sonar_min_m``…``sonar_max_m``."""
-        z = _real(range_m)
+        z = real_or_nan(range_m)
         if math.isfinite(z) and not self.options.sonar_min_m <= z <= self.options.sonar_max_m:
             return self._refuse("sonar", t_us, 1, "out of range")
         return self._fuse_scalar("sonar", sonar_height, z, t_us, self._frozen_kinematic,
@@ -233,25 +192,51 @@ class Ekf:
 
     def fuse_baro(self, height_m: float, t_us: int) -> FusionStatus:
         """Barometric height above the origin, m."""
-        return self._fuse_scalar("baro", baro_height, _real(height_m), t_us, self._frozen_kinematic)
+        return self._fuse_scalar("baro", baro_height, real_or_nan(height_m), t_us, self._frozen_kinematic)
 
     def fuse_mag(self, mag_frd: np.ndarray, declination_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
-        """Tilt-compensate the field with the current roll/pitch and fuse the heading.
+        """Fuse a magnetometer sample (gauss, body FRD): by default tilt-compensate it with the current
+        roll/pitch and fuse the heading; with ``mag_fusion = "3axis"`` fuse the three axes (:meth:`_fuse_mag3`).
 
         ``r_scale`` multiplies the heading variance (a disturbed field, see
         :func:`mavnav.estimator.measurements.mag_yaw.disturbance_scale`); ``inf`` refuses the sample.
+        The 3-axis fusion measures the disturbance itself, against its learnt field, and ignores it.
         """
         mag = np.asarray(mag_frd, dtype=float)
         if not (np.isfinite(mag).all() and math.isfinite(declination_rad)):
             return self._refuse("mag", t_us, 1, "non-finite")
+        if self.layout.has_mag_field:
+            return self._fuse_mag3(mag, declination_rad, t_us)
         if r_scale == math.inf:
             return self._refuse("mag", t_us, 1, "field disturbed")
         roll, pitch, _ = euler_from_quat(self.x[QUAT])
         return self.fuse_yaw(mag_yaw.yaw_from_magnetometer(mag, roll, pitch, declination_rad), t_us, r_scale)
 
+    def _fuse_mag3(self, mag: np.ndarray, declination_rad: float, t_us: int) -> FusionStatus:
+        """3-axis fusion (estimator/fuse_mag3.py): the field states start from the first sample, a
+        sample unlike the learnt field is de-weighted or refused, then the field's declination is
+        held to the WMM's."""
+        if not self.initialized:
+            return self._refuse("mag", t_us, 3, "not initialised")
+        var = self.params.mag_field_sigma_g ** 2
+        if not self._field_set:
+            self.x, self.P = fuse_mag3.field_state_reset(self.x, self.P, mag, var)
+            self._field_set = True
+        scale = fuse_mag3.field_misfit_scale(self.x, mag)
+        if scale == math.inf:
+            return self._refuse("mag", t_us, 3, "field disturbed")
+        y, s = fuse_mag3.heading_test(self.x, self.P, mag, declination_rad, self.params.mag_yaw_sigma_rad ** 2 * scale)
+        gate = self.options.gate and self.params.gate_sigma > 0
+        heading_ratio = y * y / s / chi2_threshold(self.params.gate_sigma if gate else REPORT_GATE_SIGMA, 1)
+        if gate and not heading_ratio <= 1.0:
+            return self._gated("mag", t_us, (y,), (s,), heading_ratio)
+        status = self._fuse_vector("mag", fuse_mag3.FIELD_MODEL, mag, t_us, None, [var * scale] * 3)
+        self._fuse_scalar("mag_decl", fuse_mag3.DECLINATION_MODEL, float(declination_rad), t_us, None, wrap=True)
+        return status._replace(test_ratio=max(status.test_ratio, heading_ratio))
+
     def fuse_yaw(self, yaw_rad: float, t_us: int, r_scale: float = 1.0) -> FusionStatus:
         """A heading (rad, true north); the innovation is wrapped to ±π."""
-        return self._fuse_scalar("mag", mag_yaw, _real(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
+        return self._fuse_scalar("mag", mag_yaw, real_or_nan(yaw_rad), t_us, None, wrap=True, r_scale=r_scale)
 
     def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
         """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""
@@ -357,38 +342,19 @@ class Ekf:
 
     def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
         """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
-        NED velocity (m/s) and each position axis (m). Variances already larger are kept.
-
-        For an input known to be wrong by an unknown amount (a saturated IMU): the propagation
-        went on with clipped readings, so the state may be far off; wide variances let the next
-        GPS and magnetometer updates pull it back instead of being gated out. Only diagonal
-        variance is added, so P stays symmetric positive definite.
-        """
-        if not self.initialized:
-            return
-        P = self.P.copy()
-        for block, sigma in ((POS, pos_sigma_m), (VEL, vel_sigma_m_s)):
-            idx = np.arange(block.start, block.stop)
-            P[idx, idx] += np.maximum(0.0, sigma * sigma - P[idx, idx])
-        if att_sigma_rad > 0.0:
-            xi = quat_left_matrix(self.x[QUAT])[:, 1:]        # δq = ½ Ξ δθ, δθ = 2 Ξᵀ δq (unit q)
-            att_var = 4.0 * np.diagonal(xi.T @ P[QUAT, QUAT] @ xi)
-            extra = np.maximum(0.0, att_sigma_rad * att_sigma_rad - att_var)
-            P[QUAT, QUAT] += 0.25 * xi @ np.diag(extra) @ xi.T
-        self.P = P
+        NED velocity (m/s) and each position axis (m) (:func:`mavnav.estimator.covariance.widened`)."""
+        if self.initialized:
+            self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m)
 
     # -- integrity -----------------------------------------------------------------------------
-    @staticmethod
-    def _healthy_covariance(P: np.ndarray) -> bool:
-        diag = np.diagonal(P)
-        return bool(math.isfinite(float(P.sum())) and diag.min() > 0.0 and diag[:3].max() < POS_VAR_LIMIT_M2
-                    and diag[3:6].max() < VEL_VAR_LIMIT)
+    _healthy_covariance = staticmethod(covariance.healthy)
 
     def _divergence_reset(self, reason: str, t_us: int = 0) -> None:
         jump_p = float(np.linalg.norm(self.x[POS] - self._last_good_x[POS]))
         jump_v = float(np.linalg.norm(self.x[VEL] - self._last_good_x[VEL]))
         self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
+        self._field_set = False           # the field states restart from the next sample
         self.reset_counter += 1
         self.failure_resets += 1
         self.last_reset_reason = reason
@@ -416,18 +382,14 @@ class Ekf:
         height away is most likely a vertical velocity error the filter was sure of, and left so
         the next readings could not correct it and the same reset would repeat.
         """
-        x, P = self.x.copy(), self.P.copy()
-        jump_m = abs(pos_down_m - float(x[2]))
-        x[2] = pos_down_m
-        P[2, :] = 0.0
-        P[:, 2] = 0.0
-        P[2, 2] = sigma_m ** 2
+        jump_m = abs(pos_down_m - float(self.x[2]))
+        x, P = covariance.with_state_reset(self.x, self.P, 2, pos_down_m, sigma_m)
         P[5, 5] = max(P[5, 5], self._sigmas.vel_m_s ** 2)      # diagonal only: P stays positive definite
         self.x, self.P = x, P
         self.reset_counter += 1
         self.last_reset_reason = reason
         self.last_reset = ResetRecord(0, reason, jump_m, 0.0)
-        self._last_good_x = x.copy()
+        self._last_good_x = self.x.copy()
 
     # -- outputs -------------------------------------------------------------------------------
     @property
@@ -454,22 +416,8 @@ class Ekf:
 
     def pose_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
-        J = euler_jacobian(self.x[QUAT])          # only position and q enter: small blocks
-        P = self.P
-        cross = P[POS, QUAT] @ J.T
-        C = np.empty((6, 6))
-        C[0:3, 0:3] = P[POS, POS]
-        C[0:3, 3:6] = cross
-        C[3:6, 0:3] = cross.T
-        C[3:6, 3:6] = J @ P[QUAT, QUAT] @ J.T
-        return C
+        return covariance.pose_covariance(self.x, self.P)
 
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
-        C = np.zeros((6, 6))
-        C[0:3, 0:3] = self.P[VEL, VEL]
-        rate_var = np.square(self.params.gyro_sigma_rad_s)
-        if self.layout.has_bias:
-            rate_var = rate_var + np.diagonal(self.P)[10:13]
-        C[3:6, 3:6] = np.diag(rate_var)
-        return C
+        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)

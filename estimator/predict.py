@@ -159,16 +159,20 @@ def propagate(x: np.ndarray, P: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: 
     dt_s : step, s; q_diag : (m,) diagonal of Q from :func:`process_noise_diag`
     """
     x_new, A, W = propagate_state_and_jacobians(x, gyro_rad_s, accel_m_s2, dt_s, layout)
-    P_new = A @ P @ A.T + (W * q_diag) @ W.T
+    P_new = A @ P @ A.T + (W * q_diag) @ W.T      # the field states' random walks are W's unit columns
     return x_new, 0.5 * (P_new + P_new.T)
 
 
 def process_noise_diag(accel_sigma_m_s2, gyro_sigma_rad_s, gyro_bias_rw: float, accel_bias_rw: float,
-                       dt_s: float, layout: StateLayout) -> np.ndarray:
-    """Diagonal of Q: per-sample input variances, then bias random-walk variances over ``dt_s``."""
+                       dt_s: float, layout: StateLayout, earth_field_rw: float = 0.0,
+                       mag_bias_rw: float = 0.0) -> np.ndarray:
+    """Diagonal of Q: per-sample input variances, then bias random-walk variances over ``dt_s``, then
+    (layout with field states) the earth field's and the magnetometer bias's, G²."""
     q = [s * s for s in accel_sigma_m_s2] + [s * s for s in gyro_sigma_rad_s]
     if layout.has_bias:
         q += [gyro_bias_rw * gyro_bias_rw * dt_s] * 3 + [accel_bias_rw * accel_bias_rw * dt_s] * 3
+    if layout.has_mag_field:
+        q += [earth_field_rw * earth_field_rw * dt_s] * 3 + [mag_bias_rw * mag_bias_rw * dt_s] * 3
     return np.array(q)
 
 
