@@ -60,6 +60,18 @@ def test_the_filter_recovers_after_the_rollback(wrecked):
     assert any("state replayed" in t for t in r.texts)
 
 
+def test_the_rollback_catches_up_in_bounded_steps(wrecked):
+    """The copy replays its kept samples a few per live IMU sample (one loop step), never all in one:
+    counted in samples, not timed. In one step (as before) the longest step was the whole window."""
+    from mavnav.bridge.param_rollback import REPLAY_PER_STEP
+
+    probation = wrecked[2].sim.bridge.probation
+    assert probation.restored == 1 and not probation.catching_up
+    assert 0 < probation.longest_step <= 8                  # samples in one step: ≤ 8 × ≈ 29 µs here
+    assert probation.longest_step <= REPLAY_PER_STEP
+    assert probation.catch_up_steps > 100                   # live IMU samples it took: the bridge went on
+
+
 def test_without_a_copy_to_replay_the_rollback_restarts_the_filter(tmp_path, monkeypatch):
     """A probation window longer than the sample cap drops the copy: the rollback then restarts the
     filter (it aligns again in flight), the parameters still go back, and the bridge goes on."""
