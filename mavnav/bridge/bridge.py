@@ -96,7 +96,7 @@ class Bridge:
         codec.attach(self.links)       # signing policy, link ids, udpin peer validation
         self.stats = BridgeStats()
         self.texts = StatusTexts()
-        self.health = Health(self.notify)
+        self.health = Health(self.notify, codec.signer)
         self.rates = {"odometry_rate_hz": options.odometry_rate_hz, "attitude_rate_hz": options.attitude_rate_hz,
                       "raw_imu_rate_hz": options.raw_imu_rate_hz}
         self._next = {"odometry": 0, "attitude": 0, "heartbeat": 0, "raw_imu": 0}

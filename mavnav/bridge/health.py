@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from mavnav.bridge.signing_notice import SigningNotices
 from mavnav.estimator.ekf import Ekf
 
 TIMEOUTS_US = {"imu": 100_000, "gps": 2_000_000, "sonar": 1_000_000}
@@ -65,8 +66,9 @@ def quality_from_ratio(test_ratio: float) -> int:
 
 
 class Health:
-    def __init__(self, notify) -> None:
+    def __init__(self, notify, signer=None) -> None:
         self._notify = notify
+        self.signing = SigningNotices(signer)      # the signing timestamp's state file refusing writes
         self.sensors = {name: SensorState() for name in TIMEOUTS_US}
         self.faults: dict[str, str] = {}
         self.link_alive = False
@@ -105,7 +107,7 @@ class Health:
             self._notify(mavlink2.MAV_SEVERITY_INFO, f"IMU saturation over after {(last - first) / 1e6:.1f} s")
 
     def update(self, now_us: int, ekf: Ekf) -> None:
-        """Re-evaluate every sensor; announce changes; announce filter resets."""
+        """Re-evaluate every sensor; announce changes, filter resets and the signing state file's."""
         for name, state in self.sensors.items():
             alive = state.last_us is not None and now_us - state.last_us <= TIMEOUTS_US[name]
             if state.last_us is None and state.alive is None:
@@ -119,6 +121,8 @@ class Health:
         if ekf.reset_counter != self._last_reset_counter:
             self._last_reset_counter = ekf.reset_counter
             self._notify(mavlink2.MAV_SEVERITY_WARNING, f"EKF reset {ekf.reset_counter}: {ekf.last_reset_reason}")
+        for notice in self.signing.check(now_us):
+            self._notify(*notice)
 
     def healthy(self, ekf: Ekf, statuses: dict, now_us: int) -> dict[str, bool]:
         """name → healthy, for every name in :data:`SENSOR_BITS` (the one place SYS_STATUS reads)."""
