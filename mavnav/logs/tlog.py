@@ -3,7 +3,8 @@ MAVProxy and QGroundControl write them, so MAVExplorer and mavlogdump open ours.
 
 Our timestamps come from the injected clock (monotonic µs), not the wall clock; tools that show
 dates will show them near 1970. The writer buffers and flushes at least every ``flush_us`` (a
-crash loses at most that much); the reader stops cleanly at a frame cut by a crash.
+crash loses at most that much); the reader skips a damaged stretch (resynchronising on the
+next frame whose CRC checks out) and stops cleanly at a frame cut by a crash.
 """
 
 from __future__ import annotations
@@ -47,34 +48,82 @@ class TlogWriter:
         self._file.close()
 
 
-def read_tlog(path: str | Path, damage: list[str] | None = None) -> Iterator[tuple[int, object]]:
-    """(timestamp µs, message) for every whole frame; stops at a truncated or corrupt tail.
+def _frame_length(data: bytes, j: int) -> int | None:
+    """Bytes of the frame whose magic byte is at ``j``, if its header is there and it fits."""
+    n = len(data)
+    if data[j] == 0xFD and j + 10 <= n:
+        length = 12 + data[j + 1] + 13 * (data[j + 2] & 0x01)
+    elif data[j] == 0xFE and j + 6 <= n:
+        length = 8 + data[j + 1]
+    else:
+        return None
+    return length if j + length <= n else None
 
-    ``damage``: if given, a stop before the end of the file appends one line saying where and how
-    much was used (for the tools' ``warning:``)."""
+
+def _decoded(mav, frame: bytes):
+    """The message, or None for a frame that does not decode (bad CRC, bad length, bad payload)."""
+    try:
+        return mav.decode(bytearray(frame))
+    except Exception:   # noqa: BLE001 - damaged bytes provoke whatever pymavlink's decoder raises
+        return None
+
+
+def _resync(mav, data: bytes, start: int) -> tuple[int, int, object] | None:
+    """``(record start, frame length, message)`` of the first record at or after ``start`` whose frame
+    has a known id and a CRC that checks out (an unknown id has no CRC to check: never a resync
+    point); None if there is none. As pymavlink's parser on a live stream: try every magic byte."""
+    p = start + PREFIX.size
+    while True:
+        hits = [k for k in (data.find(b"\xfd", p), data.find(b"\xfe", p)) if k >= 0]
+        if not hits:
+            return None
+        j = min(hits)
+        length = _frame_length(data, j)
+        if length is not None:
+            msg = _decoded(mav, data[j:j + length])
+            if msg is not None and not isinstance(msg, mavlink2.MAVLink_unknown):
+                return j - PREFIX.size, length, msg
+        p = j + 1
+
+
+def read_tlog(path: str | Path, damage: list[str] | None = None) -> Iterator[tuple[int, object]]:
+    """(timestamp µs, message) for every whole frame whose CRC checks out (frames of ids the dialect
+    does not know are passed on as ``MAVLink_unknown``, unchecked).
+
+    A corrupt frame in the middle (a flipped, zeroed or dropped byte; MAVProxy's and QGC's logs get
+    damaged so) does not end the read: it resynchronises on the next record whose header, length
+    and CRC check out, and goes on. A cut or corrupt tail with no good frame after it ends it.
+
+    ``damage``: if given, damage appends one line saying what was skipped (bytes, places, the first
+    byte) and where a damaged tail stopped it, with the frames used (for the tools' ``warning:``)."""
     data = Path(path).read_bytes()
     mav = mavlink2.MAVLink(None)
-    mav.robust_parsing = True
-    i = frames = 0
+    i = frames = skipped = places = 0
+    first_skip = None
     while i + PREFIX.size < len(data):
-        (t_us,) = PREFIX.unpack_from(data, i)
-        magic = data[i + PREFIX.size]
         j = i + PREFIX.size
-        if magic == 0xFD and j + 10 <= len(data):
-            length = 12 + data[j + 1] + 13 * (data[j + 2] & 0x01)
-        elif magic == 0xFE and j + 6 <= len(data):
-            length = 8 + data[j + 1]
-        else:
-            break
-        if j + length > len(data):
-            break                           # cut mid-frame
-        for msg in mav.parse_buffer(data[j:j + length]) or []:
-            if msg.get_type() != "BAD_DATA":
-                frames += 1
-                yield t_us, msg
+        length = _frame_length(data, j)
+        msg = None if length is None else _decoded(mav, data[j:j + length])
+        if msg is None:
+            found = _resync(mav, data, i + 1)
+            if found is None:
+                break                           # a cut or corrupt tail
+            k, length, msg = found
+            first_skip = i if first_skip is None else first_skip
+            skipped, places, i, j = skipped + k - i, places + 1, k, k + PREFIX.size
+        (t_us,) = PREFIX.unpack_from(data, i)
+        frames += 1
+        yield t_us, msg
         i = j + length
-    if damage is not None and i < len(data):
-        damage.append(f"{path}: cut or corrupt at byte {i} of {len(data)}: used the {frames} frames before it")
+    if damage is None:
+        return
+    said = []
+    if places:
+        said.append(f"damaged at {places} place(s) from byte {first_skip}: skipped {skipped} bytes")
+    if i < len(data):
+        said.append(f"cut or corrupt at byte {i} of {len(data)}")
+    if said:
+        damage.append(f"{path}: {'; '.join(said)}: used the {frames} good frames")
 
 
 class FastMessage:
