@@ -65,6 +65,8 @@ def row_param_wreck() -> list[str]:
     worst = [max(p[i] for p in probes) for i in (1, 2, 3)]
     return [f"| every filter σ at its minimum (all inside their bounds) at 4 s of a box flight | rolled back "
             f"{r.sim.bridge.guard.rollbacks}×, the filter replayed with the good set "
-            f"({r.sim.bridge.probation.restored}×, ODOMETRY reset_counter +1); 12–20 s: **{resets} EKF resets**, "
+            f"({r.sim.bridge.probation.restored}×, ODOMETRY reset_counter +1; caught up over "
+            f"{r.sim.bridge.probation.catch_up_steps} live IMU samples, at most {r.sim.bridge.probation.longest_step} "
+            f"replayed in one loop step); 12–20 s: **{resets} EKF resets**, "
             f"worst down error {worst[0]:.3f} m, vertical velocity {worst[1]:.3f} m/s, tilt {worst[2]:.2f}° "
             f"(before this change: 7 resets, −6 m/s, 20°) |"]
