@@ -63,7 +63,7 @@ def test_signing_refuses_every_unsigned_or_badly_signed_param_set(tmp_path):
                 gcs.mav.signing.sign_outgoing = False
                 gcs.mav.signing.secret_key = None
             gcs.mav.param_set_send(1, 191, b"EKF_SONAR_SIG", 0.05, REAL32)
-            if k % 20 == 0:
+            if k % 5 == 0:                     # drain often: 200 datagrams at once can overflow the UDP buffer
                 drive(bridge, clock, 0.02, peers=[gcs], pump_every_s=0.01)
         drive(bridge, clock, 0.3, peers=[gcs], pump_every_s=0.01)
         assert bridge.ekf.params.sonar_sigma_m == 0.01 and bridge.params.accepted == 0
