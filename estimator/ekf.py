@@ -28,7 +28,8 @@ from mavnav.estimator.gps_glitch import CONSISTENT_SPAN_S, ResetRecord, consiste
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.options import EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, with_changes
-from mavnav.estimator.predict import Propagator, process_noise_diag
+from mavnav.estimator.predict import process_noise_diag
+from mavnav.estimator.predict_compiled import make_propagator
 from mavnav.estimator.quaternion import euler_from_quat, euler_jacobian, quat_left_matrix, wrap_pi
 from mavnav.estimator.small_gain import gain_terms
 from mavnav.estimator.state import LAYOUTS, POS, QUAT, VEL
@@ -74,7 +75,7 @@ class Ekf:
         self._gps_rejecting_since_us: int | None = None
         self._refused_fixes: list = []
         self.last_reset: ResetRecord | None = None
-        self._propagator = Propagator(self.layout)
+        self._propagator = make_propagator(self.layout, options.compiled)
         self._q_dt = math.nan
         self._q_samples = 1
         self._steps = 0

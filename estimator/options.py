@@ -18,6 +18,7 @@ class EkfOptions:
     max_dt_s: float = 0.1
     gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
     sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
+    compiled: str = "off"     # predict: off (numpy, the reference) | auto | on (numba): estimator/predict_compiled.py
 
 
 @dataclass(frozen=True, slots=True)

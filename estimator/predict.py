@@ -102,7 +102,7 @@ def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool) -> tuple
     vals += rdt
     vals += g
     if has_bias:      # ∂/∂b_g = −G, ∂/∂b_a = −R dt
-        x_new += xs[10:16]
+        x_new.extend(xs[10:16])
         vals += [-v for v in g]
         vals += [-v for v in rdt]
     return x_new, vals

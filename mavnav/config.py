@@ -98,6 +98,10 @@ class EstimatorConfig:
     filter_rate_hz: float = setting(204.8, min=10.0, max=819.2, unit="Hz",
                                     doc="model bias: EKF predict rate; the IMU front end accumulates delta angle and "
                                         "velocity (coning, sculling) between predicts")
+    compiled: str = setting("off", choices=("off", "auto", "on"),
+                            doc="predict step compiled with numba (extra `fast`): on, auto (when numba imports), "
+                                "off (numpy, the reference); compiled at start, a record replays bit-identically "
+                                "only with the same setting")
     origin: OriginConfig | None = None
 
 
