@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,7 +28,6 @@ from mavnav.estimator.state import QUAT  # noqa: E402
 
 DT = 1.0 / 819.2            # the thesis model predicts at the IMU rate
 DT_BIAS = 4.0 / 819.2       # model bias at the front end's 204.8 Hz, the mean of 4 samples
-SAMPLES = {"thesis": 1, "bias": 4, "thesis, q frozen": 1}
 GYRO = np.array([0.01, -0.02, 0.03])
 ACCEL = np.array([0.1, -0.2, -9.8])
 GPS_Z = np.array([0.3, -0.2, -0.6])
@@ -85,7 +85,10 @@ CONFIGS = {   # row label: filter options
     "thesis": EkfOptions(model="thesis", gate=False),
     "bias": EkfOptions(model="bias", gate=False),
     "thesis, q frozen": EkfOptions(model="thesis", gate=False, update_attitude=False),   # the §4.4.1 option
+    "thesis, compiled": EkfOptions(model="thesis", gate=False, compiled="on"),   # extra `fast` (numba)
+    "bias, compiled": EkfOptions(model="bias", gate=False, compiled="on"),
 }
+STEP_ROW = "Propagator.step only"      # the kernel without the Ekf call's checks, for where the time goes
 
 
 def started(config: str) -> Ekf:
@@ -135,7 +138,8 @@ def plain_predict(ekf: Ekf, config: str, textbook: bool = False):
 
 
 def check_reference_matches() -> None:
-    for config, textbook in (("thesis", False), ("bias", False), ("thesis", True), ("bias", True)):
+    for config, textbook in (("thesis", False), ("bias", False), ("thesis", True), ("bias", True),
+                             ("thesis, compiled", False), ("bias, compiled", False)):
         ekf = started(config)
         x_ref, P_ref = plain_predict(ekf, config, textbook)()
         dt, samples = step_of(config)
@@ -146,6 +150,15 @@ def check_reference_matches() -> None:
         np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-10, atol=1e-14)
     for config in CONFIGS:
         check_updates_match(started(config))
+
+
+def start_cost_s(mode: str, repeats: int) -> float:
+    """Median s from a fresh interpreter to a created filter with ``estimator.compiled = mode`` (numba's
+    cache warm: the check above made it), so the difference is what the compiled path adds at start."""
+    code = ("import time; t = time.perf_counter(); from mavnav.estimator.ekf import Ekf, EkfOptions; "
+            f"Ekf(EkfOptions(compiled={mode!r})); print(time.perf_counter() - t)")
+    return statistics.median(float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                                  text=True).stdout) for _ in range(repeats))
 
 
 def check_updates_match(ekf: Ekf) -> None:
@@ -172,8 +185,12 @@ def model_rows(model: str, calls: int, repeats: int) -> list[tuple]:
 
     plain = plain_updates(ekf)
     dt, samples = step_of(model)
+    prop = ekf._propagator
+    prop.set_noise(ekf._process_noise(dt, samples))
+    gyro, accel = GYRO.tolist(), ACCEL.tolist()
     steps = {
         "predict": (fresh(lambda: ekf.predict(GYRO, ACCEL, dt, samples=samples)), plain_predict(ekf, model)),
+        STEP_ROW: (lambda: prop.step(x_start, P_start, gyro, accel, dt), plain_predict(ekf, model)),
         TEXTBOOK_ROW: (fresh(lambda: ekf.predict(GYRO, ACCEL, dt, samples=samples)),
                        plain_predict(ekf, model, textbook=True)),
         "GPS position update (3-D)": (fresh(lambda: ekf.fuse_gps_position(GPS_Z, 0)),
@@ -181,6 +198,10 @@ def model_rows(model: str, calls: int, repeats: int) -> list[tuple]:
         "sonar update (scalar)": (fresh(lambda: ekf.fuse_sonar(SONAR_M, 0)),
                                   lambda: plain["sonar update (scalar)"](x_start, P_start)),
     }
+    if CONFIGS[model].compiled != "off":       # the updates do not change with the predict's path
+        steps = {k: steps[k] for k in ("predict", STEP_ROW)}
+    elif model == "thesis, q frozen":
+        del steps[STEP_ROW]
     return [(model, step, *compare(fn, reference, calls, repeats)) for step, (fn, reference) in steps.items()]
 
 
@@ -206,14 +227,16 @@ def main() -> int:
         "|---|---|---|---|---|---|",
     ]
     for model, step, us, ref_us, ratio in rows:
-        if step == TEXTBOOK_ROW or (step == "predict" and model == "thesis, q frozen"):
-            note = "(for scale)" if step == TEXTBOOK_ROW else "(same as thesis)"
+        if step in (TEXTBOOK_ROW, STEP_ROW) or (step == "predict" and model == "thesis, q frozen"):
+            note = "(for scale)" if step in (TEXTBOOK_ROW, STEP_ROW) else "(same as thesis)"
             lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | {note} |")
             continue
         goal = 0.15 if step == "predict" else 0.5
         verdict = "met" if ratio <= goal else "missed"
         lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | ≤ {goal} ({verdict}) |")
-    lines += ["", NOTES]
+    start_off, start_on = start_cost_s("off", r), start_cost_s("on", r)
+    lines += ["", f"Start cost, fresh interpreter to a created filter (median of {r}, numba's cache warm): "
+              f"compiled = off {start_off:.2f} s, on {start_on:.2f} s.", "", NOTES]
     return emit(lines, args.out)
 
 

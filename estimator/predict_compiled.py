@@ -75,10 +75,12 @@ class _Work:
         m_idx = _m_indices(n, m, has_bias)
         nz = M != 0.0
         nz.flat[m_idx] = True
-        self.floats = np.zeros((2 * n + 1, n + m))
+        self.floats = np.zeros((n + 1, n + m))
         self.floats[:n] = M
-        self.pattern = np.concatenate([[int(has_bias), m_idx.size], m_idx, [0], np.cumsum(nz.sum(axis=1)),
-                                       np.nonzero(nz)[1]]).astype(np.int64)
+        parts = [[int(has_bias), m_idx.size], m_idx]
+        for block, first in ((nz[:, :n], 0), (nz[:, n:], n)):      # A's non-zeros, then W's (CSR)
+            parts += [[0], np.cumsum(block.sum(axis=1)), np.nonzero(block)[1] + first]
+        self.pattern = np.concatenate(parts).astype(np.int64)
 
 
 class CompiledPropagator:

@@ -27,10 +27,10 @@ def predict_into(x, P, imu, dt_s, work, pattern):
     ----------
     x : (n,) state; P : (n, n) covariance (symmetric)
     imu : 6-tuple ``(ω̃ rad/s, f̃ m/s²)``, FRD; dt_s : step, s
-    work : (2n+1, n+m) floats: rows ``:n`` are ``M = [A W]`` with its constant entries, row n holds
-        Q's diagonal in columns ``n:``, rows ``n+1:`` columns ``:n`` are scratch for ``A P``
-    pattern : ints ``[has_bias, k, the k flat indices in M of _step's values, M's non-zeros row by
-        row as CSR: n+1 row pointers, then the column of each]``
+    work : (n+1, n+m) floats: rows ``:n`` are ``M = [A W]`` with its constant entries, row n holds
+        Q's diagonal in columns ``n:``
+    pattern : ints ``[has_bias, k, the k flat indices in M of _step's values, then A's non-zeros
+        row by row as CSR (n+1 row pointers, then the column of each), then W's the same way]``
 
     Few arguments on purpose: numba's call costs ~0.4 µs per argument here, more than the products.
     ``P⁻ = A P Aᵀ + W Q Wᵀ`` runs over M's non-zeros only (A is mostly the identity), upper
@@ -39,11 +39,12 @@ def predict_into(x, P, imu, dt_s, work, pattern):
     n = x.size
     width = work.shape[1]
     M = work[:n]
-    T = work[n + 1:, :n]
     has_bias = pattern[0] != 0
     k_vals = pattern[1]
-    ptr0 = 2 + k_vals                  # CSR row pointers start here; columns after them
-    col0 = ptr0 + n + 1
+    a_ptr = 2 + k_vals                 # CSR of A's non-zeros: n+1 row pointers, then their columns
+    a_col = a_ptr + n + 1
+    w_ptr = a_col + pattern[a_ptr + n]   # then W's, by their column in M (n and up)
+    w_col = w_ptr + n + 1
     xs, vals = step_compiled(x, (imu[0], imu[1], imu[2]), (imu[3], imu[4], imu[5]), dt_s, has_bias)
     x_new = x.copy()                   # states beyond the model's own are constant
     for i in range(len(xs)):
@@ -51,25 +52,23 @@ def predict_into(x, P, imu, dt_s, work, pattern):
     for k in range(k_vals):
         idx = pattern[2 + k]
         M[idx // width, idx % width] = vals[k]
-    for i in range(n):                 # T = A P
-        for j in range(n):
-            T[i, j] = 0.0
-        for k in range(pattern[ptr0 + i], pattern[ptr0 + i + 1]):
-            c = pattern[col0 + k]
-            if c < n:
-                a = M[i, c]
-                for j in range(n):
-                    T[i, j] += a * P[c, j]
+    T = np.zeros((n, n))               # A P, row by row over A's non-zeros
+    for i in range(n):
+        for k in range(pattern[a_ptr + i], pattern[a_ptr + i + 1]):
+            c = pattern[a_col + k]
+            a = M[i, c]
+            for j in range(n):
+                T[i, j] += a * P[c, j]
     P_new = np.empty((n, n))
     for i in range(n):                 # P⁻ = T Aᵀ + W Q Wᵀ, j ≥ i
         for j in range(i, n):
             s = 0.0
-            for k in range(pattern[ptr0 + j], pattern[ptr0 + j + 1]):
-                c = pattern[col0 + k]
-                if c < n:
-                    s += T[i, c] * M[j, c]
-                else:
-                    s += M[i, c] * work[n, c] * M[j, c]
+            for k in range(pattern[a_ptr + j], pattern[a_ptr + j + 1]):
+                c = pattern[a_col + k]
+                s += T[i, c] * M[j, c]
+            for k in range(pattern[w_ptr + j], pattern[w_ptr + j + 1]):
+                c = pattern[w_col + k]
+                s += M[i, c] * work[n, c] * M[j, c]
             P_new[i, j] = s
             P_new[j, i] = s
     return x_new, P_new
