@@ -10,6 +10,7 @@ reference is first checked to compute the same numbers as the filter.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -54,7 +55,16 @@ renormalises q, watches for divergence and builds the status record. Rows "thesi
 the thesis's §4.4.1 option (position/velocity updates leave q alone): the gain is then not of the
 symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are shown for completeness
 (the goal is stated for the two models' updates). Model bias's rows are compared with the plain
-16-state update on the same state (its sonar update is tilt-corrected, so its reference is too)."""
+16-state update on the same state (its sonar update is tilt-corrected, so its reference is too).
+
+Rows "…, compiled" are `estimator.compiled = on` (extra `fast`, numba; estimator/predict_kernel.py):
+the same _step arithmetic compiled, and `A P Aᵀ + W Q Wᵀ` over the non-zeros of `[A W]`. Its step
+alone (row "Propagator.step only": numba's call ~1 µs, f/A/W ~0.5 µs, the products ~1–2 µs, the
+tuple in and list out) meets 0.15× where the numpy step is ≈ 0.4×; the filter's call does not
+(≈ 0.25–0.3×): what is left is Ekf.predict's own Python, the same on both paths (input conversion
+and range checks, the Q refresh test, the finiteness/quaternion-norm/covariance checks, the
+renormalisation, a new x array and the status record), ~5–7 µs at this load. Moving those checks
+into the kernel is what would remain to do; it would change estimator/ekf.py, which is being split."""
 
 
 def per_call_us(fn, calls: int) -> float:
@@ -214,6 +224,7 @@ def main() -> int:
     check_reference_matches()
     n, r = args.calls, args.repeats
 
+    load_before = os.getloadavg()[0]
     rows = [row for config in CONFIGS for row in model_rows(config, n, r)]
     loop = statistics.median(per_call_us(lambda: None, n) for _ in range(r))
 
@@ -222,6 +233,7 @@ def main() -> int:
         "µs columns are medians, the ratio is the median of the per-repeat ratios. Filter calls include input",
         f"checks, gating and the status record; the plain reference ({Path(ref.__file__).name}) is the bare",
         f"textbook math for the same model and state. Loop overhead {loop:.2f} µs is included in both.",
+        f"Load average (1 min) {load_before:.1f} → {os.getloadavg()[0]:.1f} (2 cores shared with other work).",
         "",
         "| model | step | filter µs | plain reference µs | ratio | goal |",
         "|---|---|---|---|---|---|",
