@@ -60,11 +60,12 @@ symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are s
 Rows "…, compiled" are `estimator.compiled = on` (extra `fast`, numba; estimator/predict_kernel.py):
 the same _step arithmetic compiled, and `A P Aᵀ + W Q Wᵀ` over the non-zeros of `[A W]`. Its step
 alone (row "Propagator.step only": numba's call ~1 µs, f/A/W ~0.5 µs, the products ~1–2 µs, the
-tuple in and list out) meets 0.15× where the numpy step is ≈ 0.4×; the filter's call does not
-(≈ 0.25–0.3×): what is left is Ekf.predict's own Python, the same on both paths (input conversion
+tuple in and list out) is 0.11–0.15× where the numpy step is ≈ 0.4×; the filter's call stays at
+≈ 0.25×: what is left is Ekf.predict's own Python, the same on both paths (input conversion
 and range checks, the Q refresh test, the finiteness/quaternion-norm/covariance checks, the
-renormalisation, a new x array and the status record), ~5–7 µs at this load. Moving those checks
-into the kernel is what would remain to do; it would change estimator/ekf.py, which is being split."""
+renormalisation, a new x array and the status record), ~2.5 µs on a quiet machine, ~5–7 µs at
+load 5. Moving those checks into the kernel is what would remain to do; it would change
+estimator/ekf.py, which is being split."""
 
 
 def per_call_us(fn, calls: int) -> float:
