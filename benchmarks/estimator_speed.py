@@ -10,7 +10,9 @@ reference is first checked to compute the same numbers as the filter.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,7 +29,6 @@ from mavnav.estimator.state import QUAT  # noqa: E402
 
 DT = 1.0 / 819.2            # the thesis model predicts at the IMU rate
 DT_BIAS = 4.0 / 819.2       # model bias at the front end's 204.8 Hz, the mean of 4 samples
-SAMPLES = {"thesis": 1, "bias": 4, "thesis, q frozen": 1}
 GYRO = np.array([0.01, -0.02, 0.03])
 ACCEL = np.array([0.1, -0.2, -9.8])
 GPS_Z = np.array([0.3, -0.2, -0.6])
@@ -54,7 +55,17 @@ renormalises q, watches for divergence and builds the status record. Rows "thesi
 the thesis's §4.4.1 option (position/velocity updates leave q alone): the gain is then not of the
 symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are shown for completeness
 (the goal is stated for the two models' updates). Model bias's rows are compared with the plain
-16-state update on the same state (its sonar update is tilt-corrected, so its reference is too)."""
+16-state update on the same state (its sonar update is tilt-corrected, so its reference is too).
+
+Rows "…, compiled" are `estimator.compiled = on` (extra `fast`, numba; estimator/predict_kernel.py):
+the same _step arithmetic compiled, and `A P Aᵀ + W Q Wᵀ` over the non-zeros of `[A W]`. Its step
+alone (row "Propagator.step only": numba's call ~1 µs, f/A/W ~0.5 µs, the products ~1–2 µs, the
+tuple in and list out) is 0.11–0.15× where the numpy step is ≈ 0.4×; the filter's call stays at
+≈ 0.25×: what is left is Ekf.predict's own Python, the same on both paths (input conversion
+and range checks, the Q refresh test, the finiteness/quaternion-norm/covariance checks, the
+renormalisation, a new x array and the status record), ~2.5 µs on a quiet machine, ~5–7 µs at
+load 5. Moving those checks into the kernel is what would remain to do; it would change
+estimator/ekf.py, which is being split."""
 
 
 def per_call_us(fn, calls: int) -> float:
@@ -85,7 +96,10 @@ CONFIGS = {   # row label: filter options
     "thesis": EkfOptions(model="thesis", gate=False),
     "bias": EkfOptions(model="bias", gate=False),
     "thesis, q frozen": EkfOptions(model="thesis", gate=False, update_attitude=False),   # the §4.4.1 option
+    "thesis, compiled": EkfOptions(model="thesis", gate=False, compiled="on"),   # extra `fast` (numba)
+    "bias, compiled": EkfOptions(model="bias", gate=False, compiled="on"),
 }
+STEP_ROW = "Propagator.step only"      # the kernel without the Ekf call's checks, for where the time goes
 
 
 def started(config: str) -> Ekf:
@@ -135,7 +149,8 @@ def plain_predict(ekf: Ekf, config: str, textbook: bool = False):
 
 
 def check_reference_matches() -> None:
-    for config, textbook in (("thesis", False), ("bias", False), ("thesis", True), ("bias", True)):
+    for config, textbook in (("thesis", False), ("bias", False), ("thesis", True), ("bias", True),
+                             ("thesis, compiled", False), ("bias, compiled", False)):
         ekf = started(config)
         x_ref, P_ref = plain_predict(ekf, config, textbook)()
         dt, samples = step_of(config)
@@ -146,6 +161,15 @@ def check_reference_matches() -> None:
         np.testing.assert_allclose(ekf.P, P_ref, rtol=1e-10, atol=1e-14)
     for config in CONFIGS:
         check_updates_match(started(config))
+
+
+def start_cost_s(mode: str, repeats: int) -> float:
+    """Median s from a fresh interpreter to a created filter with ``estimator.compiled = mode`` (numba's
+    cache warm: the check above made it), so the difference is what the compiled path adds at start."""
+    code = ("import time; t = time.perf_counter(); from mavnav.estimator.ekf import Ekf, EkfOptions; "
+            f"Ekf(EkfOptions(compiled={mode!r})); print(time.perf_counter() - t)")
+    return statistics.median(float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                                  text=True).stdout) for _ in range(repeats))
 
 
 def check_updates_match(ekf: Ekf) -> None:
@@ -172,8 +196,12 @@ def model_rows(model: str, calls: int, repeats: int) -> list[tuple]:
 
     plain = plain_updates(ekf)
     dt, samples = step_of(model)
+    prop = ekf._propagator
+    prop.set_noise(ekf._process_noise(dt, samples))
+    gyro, accel = GYRO.tolist(), ACCEL.tolist()
     steps = {
         "predict": (fresh(lambda: ekf.predict(GYRO, ACCEL, dt, samples=samples)), plain_predict(ekf, model)),
+        STEP_ROW: (lambda: prop.step(x_start, P_start, gyro, accel, dt), plain_predict(ekf, model)),
         TEXTBOOK_ROW: (fresh(lambda: ekf.predict(GYRO, ACCEL, dt, samples=samples)),
                        plain_predict(ekf, model, textbook=True)),
         "GPS position update (3-D)": (fresh(lambda: ekf.fuse_gps_position(GPS_Z, 0)),
@@ -181,6 +209,10 @@ def model_rows(model: str, calls: int, repeats: int) -> list[tuple]:
         "sonar update (scalar)": (fresh(lambda: ekf.fuse_sonar(SONAR_M, 0)),
                                   lambda: plain["sonar update (scalar)"](x_start, P_start)),
     }
+    if CONFIGS[model].compiled != "off":       # the updates do not change with the predict's path
+        steps = {k: steps[k] for k in ("predict", STEP_ROW)}
+    elif model == "thesis, q frozen":
+        del steps[STEP_ROW]
     return [(model, step, *compare(fn, reference, calls, repeats)) for step, (fn, reference) in steps.items()]
 
 
@@ -193,6 +225,7 @@ def main() -> int:
     check_reference_matches()
     n, r = args.calls, args.repeats
 
+    load_before = os.getloadavg()[0]
     rows = [row for config in CONFIGS for row in model_rows(config, n, r)]
     loop = statistics.median(per_call_us(lambda: None, n) for _ in range(r))
 
@@ -201,19 +234,22 @@ def main() -> int:
         "µs columns are medians, the ratio is the median of the per-repeat ratios. Filter calls include input",
         f"checks, gating and the status record; the plain reference ({Path(ref.__file__).name}) is the bare",
         f"textbook math for the same model and state. Loop overhead {loop:.2f} µs is included in both.",
+        f"Load average (1 min) {load_before:.1f} → {os.getloadavg()[0]:.1f} (2 cores shared with other work).",
         "",
         "| model | step | filter µs | plain reference µs | ratio | goal |",
         "|---|---|---|---|---|---|",
     ]
     for model, step, us, ref_us, ratio in rows:
-        if step == TEXTBOOK_ROW or (step == "predict" and model == "thesis, q frozen"):
-            note = "(for scale)" if step == TEXTBOOK_ROW else "(same as thesis)"
+        if step in (TEXTBOOK_ROW, STEP_ROW) or (step == "predict" and model == "thesis, q frozen"):
+            note = "(for scale)" if step in (TEXTBOOK_ROW, STEP_ROW) else "(same as thesis)"
             lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | {note} |")
             continue
         goal = 0.15 if step == "predict" else 0.5
         verdict = "met" if ratio <= goal else "missed"
         lines.append(f"| {model} | {step} | {us:.2f} | {ref_us:.2f} | {ratio:.2f} | ≤ {goal} ({verdict}) |")
-    lines += ["", NOTES]
+    start_off, start_on = start_cost_s("off", r), start_cost_s("on", r)
+    lines += ["", f"Start cost, fresh interpreter to a created filter (median of {r}, numba's cache warm): "
+              f"compiled = off {start_off:.2f} s, on {start_on:.2f} s.", "", NOTES]
     return emit(lines, args.out)
 
 

@@ -25,7 +25,8 @@ from mavnav.estimator.input_checks import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S, im
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.options import EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, with_changes
-from mavnav.estimator.predict import Propagator, process_noise_diag
+from mavnav.estimator.predict import process_noise_diag
+from mavnav.estimator.predict_compiled import make_propagator
 from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.estimator.small_gain import gain_terms
 from mavnav.estimator.state import POS, QUAT, VEL, layout_for
@@ -60,7 +61,7 @@ class Ekf:
         self._last_good_x = self.x.copy()
         self._refused = RefusedFixes()
         self.last_reset: ResetRecord | None = None
-        self._propagator = Propagator(self.layout)
+        self._propagator = make_propagator(self.layout, options.compiled)
         self._q_dt = math.nan
         self._q_samples = 1
         self._steps = 0

@@ -19,6 +19,7 @@ class EkfOptions:
     gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
     sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
     mag_fusion: str = "heading"   # model bias may take "3axis": field states (fuse_mag3.py); the thesis: heading
+    compiled: str = "off"     # predict: off (numpy, the reference) | auto | on (numba): estimator/predict_compiled.py
 
 
 @dataclass(frozen=True, slots=True)
