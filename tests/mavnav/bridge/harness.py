@@ -45,6 +45,22 @@ def config_copy(tmp_path: Path, replace: dict[str, str] | None = None) -> Path:
     return path
 
 
+class RawFd:
+    """A raw file descriptor with the port interface QueuedPort wraps (fileno, read, close)."""
+
+    def __init__(self, fd: int) -> None:
+        self._fd = fd
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def read(self, n: int) -> bytes:
+        return b""
+
+    def close(self) -> None:
+        pass
+
+
 class Peer:
     """A pymavlink connection on 127.0.0.1 (GCS or autopilot), MAVLink 2, common dialect."""
 

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge.links import PEER_TIMEOUT_US, LinkError, UdpLink, open_link, parse_url
 from mavnav.drivers.queued_port import QueuedPort
-from tests.mavnav.bridge.harness import Peer, deadline, drive, free_udp_port, make_bridge
+from tests.mavnav.bridge.harness import Peer, RawFd, deadline, drive, free_udp_port, make_bridge
 
 
 def undrained_pty():
@@ -57,17 +57,7 @@ def test_queued_port_keeps_a_partly_sent_unit_and_counts_what_it_drops():
     master, slave, _ = undrained_pty()
     os.set_blocking(slave, False)
 
-    class Fd:                                    # a raw fd with the port interface
-        def fileno(self):
-            return slave
-
-        def read(self, n):
-            return b""
-
-        def close(self):
-            pass
-
-    port = QueuedPort(Fd(), limit_bytes=1)           # smaller than a unit: a partly sent one must stay
+    port = QueuedPort(RawFd(slave), limit_bytes=1)           # smaller than a unit: a partly sent one must stay
     units = [bytes([i % 251]) * 300 for i in range(400)]
     with deadline(5.0, "queued writes"):
         for unit in units:

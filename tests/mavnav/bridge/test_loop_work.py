@@ -13,6 +13,7 @@ from mavnav.bridge.loop import EventLoop, SteppedWaiter
 from mavnav.bridge.rt_priority import set_rt_priority
 from mavnav.drivers.clock import SteppedClock
 from mavnav.drivers.queued_port import QueuedPort
+from tests.mavnav.bridge.harness import RawFd
 
 GCS = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
 
@@ -65,17 +66,7 @@ def test_deferred_frames_go_out_whole_in_one_write_and_a_partial_one_resumes():
     os.set_blocking(master, False)
     writes = []
 
-    class Fd:                                    # a raw fd with the port interface, counting its writes
-        def fileno(self):
-            return slave
-
-        def read(self, n):
-            return b""
-
-        def close(self):
-            pass
-
-    port = QueuedPort(Fd(), limit_bytes=1 << 20)
+    port = QueuedPort(RawFd(slave), limit_bytes=1 << 20)
     real_write = os.write
 
     def counting(fd, data):
