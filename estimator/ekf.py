@@ -17,6 +17,7 @@ import operator
 import numpy as np
 
 from mavnav.estimator import covariance, fuse_mag3, kalman
+from mavnav.estimator.bias_inhibit import AccelBiasInhibit, InhibitLimits
 from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
 from mavnav.estimator.fusion_plan import REPORT_GATE_SIGMA, FusionPlan, make_plan
 from mavnav.estimator.gate import chi2_threshold
@@ -28,7 +29,7 @@ from mavnav.estimator.params import FilterParams, with_changes
 from mavnav.estimator.predict import Propagator, process_noise_diag
 from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.estimator.small_gain import gain_terms
-from mavnav.estimator.state import POS, QUAT, VEL, layout_for
+from mavnav.estimator.state import ACCEL_BIAS, POS, QUAT, VEL, layout_for
 from mavnav.estimator.status import FusionStatus, PredictStatus
 
 QUAT_NORM_TOLERANCE = 0.1
@@ -67,6 +68,8 @@ class Ekf:
         self._updates = 0
         self._plans: dict[str, FusionPlan] = {}
         self._frozen_kinematic = None if options.update_attitude else QUAT   # thesis §4.4.1 option
+        self._abl = AccelBiasInhibit(ACCEL_BIAS.start) if self.layout.has_bias else None
+        self._abl_limits = _inhibit_limits(params)
 
     # -- set-up --------------------------------------------------------------------------------
     def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = DEFAULT_SIGMAS,
@@ -87,6 +90,8 @@ class Ekf:
         self._last_good_x = self.x.copy()
         self._refused.clear()
         self._field_set = False
+        if self._abl is not None:
+            self._abl.reset()
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
         return covariance.initial_covariance(self.layout, x, s)
@@ -99,17 +104,19 @@ class Ekf:
         self.params = with_changes(self.params, changes)
         self._q_dt = math.nan
         self._plans = {}
+        self._abl_limits = _inhibit_limits(self.params)
         return self.params
 
     # -- predict -------------------------------------------------------------------------------
     def predict(self, gyro_rad_s, accel_m_s2, dt_s: float, t_us: int = 0, samples: int = 1,
-                extra_gyro_var=None, extra_accel_var=None) -> PredictStatus:
+                extra_gyro_var=None, extra_accel_var=None, clipping: bool = False) -> PredictStatus:
         """Propagate with one IMU input (body rate rad/s, specific force m/s², FRD) over ``dt_s``.
 
         ``samples`` > 1: the input is the mean of that many sensor samples (the front end's delta
         angle / velocity over dt), so the per-sample input variance divides by it. ``extra_*_var``:
         per-axis variance to add for this step, (rad/s)² and (m/s²)² (the front end's
-        discretisation error of a low-rate stream).
+        discretisation error of a low-rate stream). ``clipping``: the IMU saturated within ``dt_s``
+        (accelerometer-bias learning is then inhibited, estimator/bias_inhibit.py).
         """
         gyro = gyro_rad_s.tolist() if type(gyro_rad_s) is np.ndarray else [float(v) for v in gyro_rad_s]
         accel = accel_m_s2.tolist() if type(accel_m_s2) is np.ndarray else [float(v) for v in accel_m_s2]
@@ -143,6 +150,8 @@ class Ekf:
         if abs(norm2 - 1.0) > 1e-12:
             inv = 1.0 / math.sqrt(norm2)
             xs[6:10] = (w * inv, qx * inv, qy * inv, qz * inv)
+        if self._abl is not None:
+            self._abl.step(gyro, accel, dt_s, xs[6:10], P, clipping, self._abl_limits)
         self.x = np.array(xs)
         self.P = P
         self._gyro = gyro
@@ -355,6 +364,8 @@ class Ekf:
         self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
         self._field_set = False           # the field states restart from the next sample
+        if self._abl is not None:
+            self._abl.reset()
         self.reset_counter += 1
         self.failure_resets += 1
         self.last_reset_reason = reason
@@ -421,3 +432,8 @@ class Ekf:
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
         return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)
+
+
+def _inhibit_limits(p: FilterParams) -> InhibitLimits:
+    return InhibitLimits(p.abl_gyro_lim_rad_s, p.abl_accel_lim_m_s2, p.abl_tau_s, p.rest_gyro_rad_s,
+                         p.rest_vibration_m_s2)

@@ -75,6 +75,14 @@ class FilterParams:
     declination_sigma_rad: float = 0.02
     earth_field_rw: float = 1.0e-4
     mag_bias_rw: float = 1.0e-5
+    # accelerometer-bias learning inhibit (estimator/bias_inhibit.py): PX4 ekf2's defaults
+    # EKF2_ABL_GYRLIM, EKF2_ABL_ACCLIM, EKF2_ABL_TAU; the rest test is ekf2's checkIfVehicleAtRest
+    # (0.05 rad/s) with its vibration limit read as m/s² (~1 m/s² between 200 Hz samples)
+    abl_gyro_lim_rad_s: float = 3.0
+    abl_accel_lim_m_s2: float = 25.0
+    abl_tau_s: float = 0.5
+    rest_gyro_rad_s: float = 0.05
+    rest_vibration_m_s2: float = 1.0
 
 
 def _vector(name: str, field: str, unit: str, default: tuple[float, ...], lo: float, hi: float, doc: str):
@@ -125,6 +133,16 @@ def param_schema() -> tuple[ParamSpec, ...]:
                   "Earth magnetic field states random walk, 3axis fusion"),
         ParamSpec("EKF_MAGB_RW", "mag_bias_rw", None, "gauss/sqrt(s)", d.mag_bias_rw, 0.0, 0.1,
                   "Magnetometer body-frame bias random walk, 3axis fusion"),
+        ParamSpec("EKF_ABL_GYRLIM", "abl_gyro_lim_rad_s", None, "rad/s", d.abl_gyro_lim_rad_s, 0.0, 50.0,
+                  "Accel bias learning stops above this filtered body rate"),
+        ParamSpec("EKF_ABL_ACCLIM", "abl_accel_lim_m_s2", None, "m/s/s", d.abl_accel_lim_m_s2, 0.0, 200.0,
+                  "Accel bias learning stops above this filtered specific force"),
+        ParamSpec("EKF_ABL_TAU", "abl_tau_s", None, "s", d.abl_tau_s, 0.01, 10.0,
+                  "Time constant of the accel bias learning limits' filtered peaks"),
+        ParamSpec("EKF_REST_GYR", "rest_gyro_rad_s", None, "rad/s", d.rest_gyro_rad_s, 0.0, 1.0,
+                  "At rest below this low-passed body rate (horizontal accel bias then held)"),
+        ParamSpec("EKF_REST_VIB", "rest_vibration_m_s2", None, "m/s/s", d.rest_vibration_m_s2, 0.0, 20.0,
+                  "At rest below this low-passed change of specific force between steps"),
     )
     return scalars + vectors + tail
 

@@ -142,6 +142,7 @@ class Pipeline:
         self._mag_ref: tuple[float, float] | None = None
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
         self._saturation = SaturationCoast()
+        self._clipped = False         # a saturated sample since the last predict (accel-bias inhibit)
 
     @property
     def initialized(self) -> bool:
@@ -194,6 +195,7 @@ class Pipeline:
             dt = period
         coasting = self._saturation.update(sample)
         gyro, accel = coast_inputs(self.ekf) if coasting else (sample.gyro_rad_s, sample.accel_m_s2)
+        self._clipped = self._clipped or coasting      # until the predict that integrates this sample
         ok = self._predict(sample.t_us, gyro, accel, dt)
         if ok is None:
             return                               # model bias: fusions wait for the end of the filter interval
@@ -220,15 +222,17 @@ class Pipeline:
         """The front-end call: one predict per sample (model thesis, as the thesis wrote it), or
         delta angle/velocity at the filter rate (model bias). None: no predict this sample."""
         if self._frontend is None:
-            return self.ekf.predict(gyro, accel, dt, t_us).ok
+            clipped, self._clipped = self._clipped, False
+            return self.ekf.predict(gyro, accel, dt, t_us, clipping=clipped).ok
         d = self._frontend.add(t_us, gyro, accel, dt)
         if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
             self.stats.warnings.append(self._frontend.warning)
             self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
         if d is None:
             return None
+        clipped, self._clipped = self._clipped, False
         return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
-                                d.extra_accel_var).ok
+                                d.extra_accel_var, clipped).ok
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
