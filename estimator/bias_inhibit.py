@@ -17,11 +17,17 @@ therefore inhibit learning per body axis:
   learnt as bias; the filter keeps the peak, decaying with ``EKF2_ABL_TAU`` (0.5 s);
 - an axis that clips is inhibited (our IMU's saturation flag covers all three).
 
-Inhibiting an axis decorrelates its state after each predict (row and column zeroed, its variance
-held at the value stored when the inhibit began): with no correlation, no fusion's gain reaches
-it. When learning resumes the stored variance is reinstated. Zeroing a state's off-diagonal
-terms keeps P positive definite (P becomes block diagonal: a principal sub-matrix of a positive
-definite matrix and one positive variance), and so does setting that variance to a positive value.
+Inhibiting an axis, by default, zeroes its gain row in every fusion (EKF3 sets ``Kfusion`` of an
+inhibited state to 0) while P keeps its correlations: the Joseph update is exact for any gain,
+so P stays the covariance of the actual error (a Schmidt "consider" state) and the tilt that the
+held bias implies stays in the attitude variance. ``decorrelate=True`` is ekf2's form instead:
+the state's row and column zeroed after each predict, its variance held at the value stored when
+the inhibit began and reinstated when learning resumes; no correlation, so no fusion reaches it.
+Both keep P positive definite (Joseph form for any gain; P block diagonal with a principal
+sub-matrix and one positive variance). Measured (benchmarks/reallogs.md, SITL allan-density):
+ekf2's form throws away the bias-tilt correlation every step, so the filter grows sure of a tilt
+that the held bias leaves uncertain: attitude NEES 0.2-2.7 became 4.8-7.5 and SITL `realistic`
+roll/pitch 1.09 -> 1.62 deg, for 1.79 -> 1.65 deg on uob; the consider form keeps SITL as it was.
 
 "At rest" is ekf2's ``checkIfVehicleAtRest`` test made from the IMU alone (a companion computer
 does not see the autopilot's land detector here): the low-passed body rate below
@@ -98,10 +104,14 @@ class AccelBiasInhibit:
     ----------
     first_state : int
         Index in x of the accelerometer-bias x state (the z state is ``first_state + 2``).
+    decorrelate : bool
+        ekf2's form (see the module docstring); False: gain rows zeroed only (the fusions ask
+        :attr:`inhibited`).
     """
 
-    def __init__(self, first_state: int) -> None:
+    def __init__(self, first_state: int, decorrelate: bool = False) -> None:
         self.first_state = first_state
+        self.decorrelate = decorrelate
         self.inhibited = [False, False, False]
         self.stored_var = [0.0, 0.0, 0.0]
         self.rate_peak_rad_s = 0.0
@@ -113,7 +123,7 @@ class AccelBiasInhibit:
 
     def reset(self) -> None:
         """Forget everything (a filter start or divergence reset: P is new)."""
-        self.__init__(self.first_state)
+        self.__init__(self.first_state, self.decorrelate)
 
     @property
     def at_rest(self) -> bool:
@@ -152,10 +162,14 @@ class AccelBiasInhibit:
     def apply(self, P: np.ndarray, mask: tuple[bool, bool, bool]) -> None:
         """Put ``mask`` (True: inhibit) into effect on the predicted P, in place.
 
-        An axis entering the inhibit stores its variance; an inhibited axis is decorrelated
-        with that variance; an axis leaving it gets the stored variance back (its correlations
-        rebuild from the next predict on).
+        Without ``decorrelate`` only the flags change (the fusions zero those gain rows). With it, an
+        axis entering the inhibit stores its variance; an inhibited axis is decorrelated with that
+        variance; an axis leaving it gets the stored variance back (its correlations rebuild from
+        the next predict on).
         """
+        if not self.decorrelate:
+            self.inhibited = list(mask)
+            return
         for i in range(3):
             k = self.first_state + i
             if mask[i]:

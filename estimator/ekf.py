@@ -68,7 +68,7 @@ class Ekf:
         self._updates = 0
         self._plans: dict[str, FusionPlan] = {}
         self._frozen_kinematic = None if options.update_attitude else QUAT   # thesis §4.4.1 option
-        self._abl = AccelBiasInhibit(ACCEL_BIAS.start) if self.layout.has_bias else None
+        self._abl = AccelBiasInhibit(ACCEL_BIAS.start, options.abl_decorrelate) if self.layout.has_bias else None
         self._abl_limits = _inhibit_limits(params)
 
     # -- set-up --------------------------------------------------------------------------------
@@ -262,6 +262,7 @@ class Ekf:
         """Fuse one scalar ``z`` through a measurement-model module."""
         if not self.initialized:
             return self._refuse(sensor, t_us, 1, "not initialised")
+        frozen = self._with_inhibited(frozen)
         if not math.isfinite(z):
             return self._refuse(sensor, t_us, 1, "non-finite")
         x, P = self.x, self.P
@@ -299,6 +300,7 @@ class Ekf:
             return self._refuse(sensor, t_us, m, "not initialised")
         if not math.isfinite(sum(zs)):
             return self._refuse(sensor, t_us, m, "non-finite")
+        frozen = self._with_inhibited(frozen)
         x, P = self.x, self.P
         plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
@@ -321,6 +323,14 @@ class Ekf:
             return self._gated(sensor, t_us, innovation, innovation_var, ratio)
         x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
         return self._accept(sensor, t_us, x_new, P_new, innovation, innovation_var, ratio)
+
+    def _with_inhibited(self, frozen: slice | None):
+        """``frozen`` and the accelerometer-bias states whose learning is inhibited (their gain rows zeroed)."""
+        abl = self._abl
+        if abl is None or True not in abl.inhibited:
+            return frozen
+        idx = [abl.first_state + i for i in range(3) if abl.inhibited[i]]
+        return np.array(idx if frozen is None else list(range(frozen.start, frozen.stop)) + idx)
 
     def _accept(self, sensor: str, t_us: int, x_new: np.ndarray, P_new: np.ndarray, innovation: tuple,
                 innovation_var: tuple, ratio: float) -> FusionStatus:

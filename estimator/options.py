@@ -18,6 +18,7 @@ class EkfOptions:
     max_dt_s: float = 0.1
     gps_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)     # antenna lever arm, body FRD
     sonar_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # sonar lever arm, body FRD
+    abl_decorrelate: bool = False   # accel-bias inhibit as ekf2 (row/column zeroed), estimator/bias_inhibit.py
     mag_fusion: str = "heading"   # model bias may take "3axis": field states (fuse_mag3.py); the thesis: heading
 
 

@@ -7,9 +7,11 @@ must learn (or the opposite), so a policy that always or never inhibits fails.
 import math
 
 import numpy as np
+import pytest
 
 from mavnav.estimator.bias_inhibit import AccelBiasInhibit, InhibitLimits, inhibited_axes
 from mavnav.estimator.ekf import Ekf
+from mavnav.estimator.options import EkfOptions
 from mavnav.estimator.state import ACCEL_BIAS
 
 G = 9.80665
@@ -71,7 +73,7 @@ def _random_spd(n, rng):
 def test_inhibit_decorrelates_keeps_and_reinstates_the_variance():
     rng = np.random.default_rng(2)
     P = _random_spd(16, rng)
-    abl = AccelBiasInhibit(13)
+    abl = AccelBiasInhibit(13, decorrelate=True)
     var_x = P[13, 13]
     abl.apply(P, (True, False, False))
     assert P[13, 13] == var_x
@@ -84,16 +86,17 @@ def test_inhibit_decorrelates_keeps_and_reinstates_the_variance():
     np.linalg.cholesky(P2)
 
 
-def _level_filter():
-    ekf = Ekf()
+def _level_filter(options=None):
+    ekf = Ekf(options or EkfOptions())
     ekf.initialize(np.zeros(3), np.zeros(3), [1.0, 0.0, 0.0, 0.0])
     return ekf
 
 
-def test_fusion_cannot_move_an_inhibited_bias_at_rest():
+@pytest.mark.parametrize("decorrelate", [False, True])
+def test_fusion_cannot_move_an_inhibited_bias_at_rest(decorrelate):
     """A level, still filter: after ~2 s horizontal accel bias is inhibited, so GPS velocity updates that
     disagree with the prediction leave it exactly where it was; the z bias still learns from the baro."""
-    ekf = _level_filter()
+    ekf = _level_filter(EkfOptions(abl_decorrelate=decorrelate))
     dt = 1 / 204.8
     for i in range(int(2.0 / dt)):
         ekf.predict([0.0, 0.0, 0.0], [0.0, 0.0, -G], dt, int(i * dt * 1e6), samples=4)
@@ -106,6 +109,8 @@ def test_fusion_cannot_move_an_inhibited_bias_at_rest():
     assert np.array_equal(ekf.x[13:15], before[:2])
     assert ekf.x[15] != before[2]
     np.linalg.cholesky(ekf.P)
+    if not decorrelate:      # consider form: the correlations stay, so the tilt keeps the held bias's doubt
+        assert np.abs(ekf.P[13:15, 6:10]).max() > 0.0
 
 
 def test_negative_control_moving_filter_learns_horizontal_bias():
