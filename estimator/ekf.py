@@ -17,6 +17,7 @@ import operator
 import numpy as np
 
 from mavnav.estimator import covariance, fuse_mag3, kalman
+from mavnav.estimator.bias_inhibit import AccelBiasInhibit, InhibitLimits
 from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
 from mavnav.estimator.fusion_plan import REPORT_GATE_SIGMA, FusionPlan, make_plan
 from mavnav.estimator.gate import chi2_threshold
@@ -29,7 +30,7 @@ from mavnav.estimator.predict import process_noise_diag
 from mavnav.estimator.predict_compiled import make_propagator
 from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
 from mavnav.estimator.small_gain import gain_terms
-from mavnav.estimator.state import POS, QUAT, VEL, layout_for
+from mavnav.estimator.state import ACCEL_BIAS, POS, QUAT, VEL, layout_for
 from mavnav.estimator.status import FusionStatus, PredictStatus
 
 QUAT_NORM_TOLERANCE = 0.1
@@ -68,6 +69,8 @@ class Ekf:
         self._updates = 0
         self._plans: dict[str, FusionPlan] = {}
         self._frozen_kinematic = None if options.update_attitude else QUAT   # thesis §4.4.1 option
+        self._abl = AccelBiasInhibit(ACCEL_BIAS.start, options.abl_decorrelate) if self.layout.has_bias else None
+        self._abl_limits = _inhibit_limits(params)
 
     # -- set-up --------------------------------------------------------------------------------
     def initialize(self, pos_ned, vel_ned, quat, sigmas: InitialSigmas = DEFAULT_SIGMAS,
@@ -88,6 +91,8 @@ class Ekf:
         self._last_good_x = self.x.copy()
         self._refused.clear()
         self._field_set = False
+        if self._abl is not None:
+            self._abl.reset()
 
     def _initial_covariance(self, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
         return covariance.initial_covariance(self.layout, x, s)
@@ -100,17 +105,19 @@ class Ekf:
         self.params = with_changes(self.params, changes)
         self._q_dt = math.nan
         self._plans = {}
+        self._abl_limits = _inhibit_limits(self.params)
         return self.params
 
     # -- predict -------------------------------------------------------------------------------
     def predict(self, gyro_rad_s, accel_m_s2, dt_s: float, t_us: int = 0, samples: int = 1,
-                extra_gyro_var=None, extra_accel_var=None) -> PredictStatus:
+                extra_gyro_var=None, extra_accel_var=None, clipping: bool = False) -> PredictStatus:
         """Propagate with one IMU input (body rate rad/s, specific force m/s², FRD) over ``dt_s``.
 
         ``samples`` > 1: the input is the mean of that many sensor samples (the front end's delta
         angle / velocity over dt), so the per-sample input variance divides by it. ``extra_*_var``:
         per-axis variance to add for this step, (rad/s)² and (m/s²)² (the front end's
-        discretisation error of a low-rate stream).
+        discretisation error of a low-rate stream). ``clipping``: the IMU saturated within ``dt_s``
+        (accelerometer-bias learning is then inhibited, estimator/bias_inhibit.py).
         """
         gyro = gyro_rad_s.tolist() if type(gyro_rad_s) is np.ndarray else [float(v) for v in gyro_rad_s]
         accel = accel_m_s2.tolist() if type(accel_m_s2) is np.ndarray else [float(v) for v in accel_m_s2]
@@ -144,6 +151,8 @@ class Ekf:
         if abs(norm2 - 1.0) > 1e-12:
             inv = 1.0 / math.sqrt(norm2)
             xs[6:10] = (w * inv, qx * inv, qy * inv, qz * inv)
+        if self._abl is not None:
+            self._abl.step(gyro, accel, dt_s, xs[6:10], P, clipping, self._abl_limits)
         self.x = np.array(xs)
         self.P = P
         self._gyro = gyro
@@ -254,6 +263,7 @@ class Ekf:
         """Fuse one scalar ``z`` through a measurement-model module."""
         if not self.initialized:
             return self._refuse(sensor, t_us, 1, "not initialised")
+        frozen = self._with_inhibited(frozen)
         if not math.isfinite(z):
             return self._refuse(sensor, t_us, 1, "non-finite")
         x, P = self.x, self.P
@@ -291,6 +301,7 @@ class Ekf:
             return self._refuse(sensor, t_us, m, "not initialised")
         if not math.isfinite(sum(zs)):
             return self._refuse(sensor, t_us, m, "non-finite")
+        frozen = self._with_inhibited(frozen)
         x, P = self.x, self.P
         plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
@@ -313,6 +324,14 @@ class Ekf:
             return self._gated(sensor, t_us, innovation, innovation_var, ratio)
         x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
         return self._accept(sensor, t_us, x_new, P_new, innovation, innovation_var, ratio)
+
+    def _with_inhibited(self, frozen: slice | None):
+        """``frozen`` and the accelerometer-bias states whose learning is inhibited (their gain rows zeroed)."""
+        abl = self._abl
+        if abl is None or True not in abl.inhibited:
+            return frozen
+        idx = [abl.first_state + i for i in range(3) if abl.inhibited[i]]
+        return np.array(idx if frozen is None else list(range(frozen.start, frozen.stop)) + idx)
 
     def _accept(self, sensor: str, t_us: int, x_new: np.ndarray, P_new: np.ndarray, innovation: tuple,
                 innovation_var: tuple, ratio: float) -> FusionStatus:
@@ -356,6 +375,8 @@ class Ekf:
         self.x = self._last_good_x.copy()
         self.P = self._initial_covariance(self.x, self._sigmas)
         self._field_set = False           # the field states restart from the next sample
+        if self._abl is not None:
+            self._abl.reset()
         self.reset_counter += 1
         self.failure_resets += 1
         self.last_reset_reason = reason
@@ -422,3 +443,8 @@ class Ekf:
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
         return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)
+
+
+def _inhibit_limits(p: FilterParams) -> InhibitLimits:
+    return InhibitLimits(p.abl_gyro_lim_rad_s, p.abl_accel_lim_m_s2, p.abl_tau_s, p.rest_gyro_rad_s,
+                         p.rest_vibration_m_s2)
