@@ -6,7 +6,8 @@ and divergence resets. When to call which fusion (sensor rates, priorities, sona
 the pipeline's policy.
 
 The GPS gate timeout's policy and arithmetic: estimator/gps_glitch.py; the covariance
-bookkeeping: estimator/covariance.py; 3-axis magnetometer fusion: estimator/fuse_mag3.py.
+bookkeeping: estimator/covariance.py; 3-axis magnetometer fusion: estimator/fuse_mag3.py; the resets:
+estimator/ekf_resets.py; the outputs: estimator/ekf_outputs.py.
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ import numpy as np
 from mavnav.estimator import covariance, fuse_mag3, kalman
 from mavnav.estimator.bias_inhibit import AccelBiasInhibit, InhibitLimits
 from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
+from mavnav.estimator.ekf_outputs import EkfOutputs
+from mavnav.estimator.ekf_resets import EkfResets
 from mavnav.estimator.fusion_plan import REPORT_GATE_SIGMA, FusionPlan, make_plan
 from mavnav.estimator.gate import chi2_threshold
-from mavnav.estimator.gps_glitch import RefusedFixes, ResetRecord, reset_to_track
+from mavnav.estimator.gps_glitch import RefusedFixes, ResetRecord
 from mavnav.estimator.input_checks import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S, imu_refusal, real_or_nan
 from mavnav.estimator.measurements import baro_height, gps_position, gps_velocity, mag_yaw, sonar_height
 from mavnav.estimator.options import EkfOptions, InitialSigmas
@@ -38,7 +41,7 @@ QUAT_NORM_TOLERANCE = 0.1
 DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe as defaults
 
 
-class Ekf:
+class Ekf(EkfResets, EkfOutputs):
     """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states; 22 with
     3-axis magnetometer fusion, ``options.mag_fusion = "3axis"``)."""
 
@@ -360,89 +363,8 @@ class Ekf:
         self._divergence_reset(f"{sensor} update diverged: innovation variance not positive", t_us)
         return self._refuse(sensor, t_us, m, "diverged")
 
-    def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
-        """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
-        NED velocity (m/s) and each position axis (m) (:func:`mavnav.estimator.covariance.widened`)."""
-        if self.initialized:
-            self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m)
-
     # -- integrity -----------------------------------------------------------------------------
     _healthy_covariance = staticmethod(covariance.healthy)
-
-    def _divergence_reset(self, reason: str, t_us: int = 0) -> None:
-        jump_p = float(np.linalg.norm(self.x[POS] - self._last_good_x[POS]))
-        jump_v = float(np.linalg.norm(self.x[VEL] - self._last_good_x[VEL]))
-        self.x = self._last_good_x.copy()
-        self.P = self._initial_covariance(self.x, self._sigmas)
-        self._field_set = False           # the field states restart from the next sample
-        if self._abl is not None:
-            self._abl.reset()
-        self.reset_counter += 1
-        self.failure_resets += 1
-        self.last_reset_reason = reason
-        self.last_reset = ResetRecord(t_us, reason, jump_p, jump_v)
-
-    def _reset_to_gps(self, pos_ned: np.ndarray, vel_ned: np.ndarray, vel_var: np.ndarray, r_diag: list[float],
-                      t_us: int) -> None:
-        """Position (and velocity, if the fit knows it better) to the consistent GPS track."""
-        x, P, jump_p, jump_v = reset_to_track(self.x, self.P, pos_ned, vel_ned, vel_var, r_diag,
-                                              self._sigmas.vel_m_s)
-        self.x, self.P = x, P
-        self.reset_counter += 1
-        self.failure_resets += 1
-        self.last_reset_reason = (f"GPS gate timeout: position reset to consistent GPS fixes by {jump_p:.1f} m, "
-                                  f"velocity by {jump_v:.1f} m/s")
-        self.last_reset = ResetRecord(t_us, self.last_reset_reason, jump_p, jump_v)
-        self._last_good_x = self.x.copy()
-
-    def reset_down(self, pos_down_m: float, sigma_m: float, reason: str) -> None:
-        """Jump the down position to ``pos_down_m`` (σ ``sigma_m``), its correlations dropped.
-
-        For a height source that must win over the estimate (the sonar re-admitted after the
-        barometer held the height); ``reset_counter`` increments so the autopilot sees the jump.
-        The down velocity's variance is re-opened to at least its initial σ: whatever drove the
-        height away is most likely a vertical velocity error the filter was sure of, and left so
-        the next readings could not correct it and the same reset would repeat.
-        """
-        jump_m = abs(pos_down_m - float(self.x[2]))
-        x, P = covariance.with_state_reset(self.x, self.P, 2, pos_down_m, sigma_m)
-        P[5, 5] = max(P[5, 5], self._sigmas.vel_m_s ** 2)      # diagonal only: P stays positive definite
-        self.x, self.P = x, P
-        self.reset_counter += 1
-        self.last_reset_reason = reason
-        self.last_reset = ResetRecord(0, reason, jump_m, 0.0)
-        self._last_good_x = self.x.copy()
-
-    # -- outputs -------------------------------------------------------------------------------
-    @property
-    def position_ned(self) -> np.ndarray:
-        return self.x[POS].copy()
-
-    @property
-    def velocity_ned(self) -> np.ndarray:
-        return self.x[VEL].copy()
-
-    @property
-    def quaternion(self) -> np.ndarray:
-        return self.x[QUAT].copy()
-
-    @property
-    def euler(self) -> np.ndarray:
-        return euler_from_quat(self.x[QUAT])
-
-    @property
-    def body_rate_frd(self) -> np.ndarray:
-        """Last gyro reading less the estimated bias, rad/s."""
-        gyro = np.array(self._gyro)
-        return gyro - self.x[10:13] if self.layout.has_bias else gyro
-
-    def pose_covariance(self) -> np.ndarray:
-        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
-        return covariance.pose_covariance(self.x, self.P)
-
-    def velocity_covariance(self) -> np.ndarray:
-        """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
-        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)
 
 
 def _inhibit_limits(p: FilterParams) -> InhibitLimits:

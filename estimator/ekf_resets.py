@@ -1,0 +1,69 @@
+"""The filter's resets (a mixin of :class:`mavnav.estimator.ekf.Ekf`): widening, the divergence reset
+to the last good state, the GPS gate-timeout reset to a consistent track, the down-position reset.
+
+Each reset that moves the state increments ``reset_counter`` (ODOMETRY's, so the autopilot sees the
+jump) and records its size in ``last_reset``; the failures among them (divergence, gate timeout)
+also count in ``failure_resets``, which the parameter guard watches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mavnav.estimator import covariance
+from mavnav.estimator.gps_glitch import ResetRecord, reset_to_track
+from mavnav.estimator.state import POS, QUAT, VEL
+
+
+class EkfResets:
+    """Reset methods; the attributes they use (x, P, counters, sigmas) are the Ekf's."""
+
+    def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
+        """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
+        NED velocity (m/s) and each position axis (m) (:func:`mavnav.estimator.covariance.widened`)."""
+        if self.initialized:
+            self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m)
+
+    def _divergence_reset(self, reason: str, t_us: int = 0) -> None:
+        jump_p = float(np.linalg.norm(self.x[POS] - self._last_good_x[POS]))
+        jump_v = float(np.linalg.norm(self.x[VEL] - self._last_good_x[VEL]))
+        self.x = self._last_good_x.copy()
+        self.P = self._initial_covariance(self.x, self._sigmas)
+        self._field_set = False           # the field states restart from the next sample
+        if self._abl is not None:
+            self._abl.reset()
+        self.reset_counter += 1
+        self.failure_resets += 1
+        self.last_reset_reason = reason
+        self.last_reset = ResetRecord(t_us, reason, jump_p, jump_v)
+
+    def _reset_to_gps(self, pos_ned: np.ndarray, vel_ned: np.ndarray, vel_var: np.ndarray, r_diag: list[float],
+                      t_us: int) -> None:
+        """Position (and velocity, if the fit knows it better) to the consistent GPS track."""
+        x, P, jump_p, jump_v = reset_to_track(self.x, self.P, pos_ned, vel_ned, vel_var, r_diag,
+                                              self._sigmas.vel_m_s)
+        self.x, self.P = x, P
+        self.reset_counter += 1
+        self.failure_resets += 1
+        self.last_reset_reason = (f"GPS gate timeout: position reset to consistent GPS fixes by {jump_p:.1f} m, "
+                                  f"velocity by {jump_v:.1f} m/s")
+        self.last_reset = ResetRecord(t_us, self.last_reset_reason, jump_p, jump_v)
+        self._last_good_x = self.x.copy()
+
+    def reset_down(self, pos_down_m: float, sigma_m: float, reason: str) -> None:
+        """Jump the down position to ``pos_down_m`` (σ ``sigma_m``), its correlations dropped.
+
+        For a height source that must win over the estimate (the sonar re-admitted after the
+        barometer held the height); ``reset_counter`` increments so the autopilot sees the jump.
+        The down velocity's variance is re-opened to at least its initial σ: whatever drove the
+        height away is most likely a vertical velocity error the filter was sure of, and left so
+        the next readings could not correct it and the same reset would repeat.
+        """
+        jump_m = abs(pos_down_m - float(self.x[2]))
+        x, P = covariance.with_state_reset(self.x, self.P, 2, pos_down_m, sigma_m)
+        P[5, 5] = max(P[5, 5], self._sigmas.vel_m_s ** 2)      # diagonal only: P stays positive definite
+        self.x, self.P = x, P
+        self.reset_counter += 1
+        self.last_reset_reason = reason
+        self.last_reset = ResetRecord(0, reason, jump_m, 0.0)
+        self._last_good_x = self.x.copy()
