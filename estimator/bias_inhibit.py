@@ -139,7 +139,11 @@ class AccelBiasInhibit:
         self.rate_peak_rad_s = max(rate, beta * self.rate_peak_rad_s)
         self.accel_peak_m_s2 = max(force, beta * self.accel_peak_m_s2)
         last = self._last_accel
-        vib = 0.0 if last is None else math.sqrt(sum((a - b) ** 2 for a, b in zip(accel, last, strict=True)))
+        if last is None:
+            vib = 0.0
+        else:     # written out: this runs at the filter rate (a generator over zip cost ~1 µs here)
+            dx, dy, dz = accel[0] - last[0], accel[1] - last[1], accel[2] - last[2]
+            vib = math.sqrt(dx * dx + dy * dy + dz * dz)
         self._last_accel = list(accel)
         self._rate_lp = alpha * rate + beta * self._rate_lp
         self._vib_lp = alpha * vib + beta * self._vib_lp
@@ -153,8 +157,11 @@ class AccelBiasInhibit:
         ``quat``: the predicted attitude (w, x, y, z), body → NED; P is changed in place.
         """
         self.observe(gyro, accel, dt_s, limits)
-        w, qx, qy, qz = quat
-        r_down = (2.0 * (qx * qz - w * qy), 2.0 * (qy * qz + w * qx), w * w - qx * qx - qy * qy + qz * qz)
+        if self.at_rest:
+            w, qx, qy, qz = quat
+            r_down = (2.0 * (qx * qz - w * qy), 2.0 * (qy * qz + w * qx), w * w - qx * qx - qy * qy + qz * qz)
+        else:
+            r_down = (0.0, 0.0, 0.0)        # not looked at away from rest (inhibited_axes)
         mask = inhibited_axes(self.rate_peak_rad_s, self.accel_peak_m_s2, r_down, self.at_rest, clipping, limits)
         if True in mask or True in self.inhibited:      # the common case in flight touches nothing
             self.apply(P, mask)
