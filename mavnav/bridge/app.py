@@ -13,7 +13,8 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.bridge import messages
-from mavnav.bridge.bridge import Bridge, BridgeOptions
+from mavnav.bridge.bridge import Bridge
+from mavnav.bridge.bridge_options import BridgeOptions
 from mavnav.bridge.codec import Codec, LinkPolicy, Signer, load_signing_key
 from mavnav.bridge.param_store import load_values, save_values
 from mavnav.config import Config, load_preset, preset_path, resolve_path

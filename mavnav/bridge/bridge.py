@@ -17,13 +17,13 @@ peer sends can stop the bridge.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 import mavnav
 from mavnav.bridge import convert, messages
 from mavnav.bridge.autopilot_view import AutopilotView
+from mavnav.bridge.bridge_options import STREAMS, BridgeOptions, BridgeStats, output_specs
 from mavnav.bridge.codec import Codec
 from mavnav.bridge.commands import CommandServer, ftp_nak
 from mavnav.bridge.health import GateNotices, Health
@@ -36,51 +36,10 @@ from mavnav.bridge.timesync import TimeSync
 from mavnav.drivers.clock import Clock
 from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
 from mavnav.estimator.ekf import Ekf
-from mavnav.estimator.params import ParamError, ParamSpec, get_value, param_schema, with_changes
+from mavnav.estimator.params import ParamError, get_value, param_schema, with_changes
 from mavnav.pipeline import Pipeline
 
 HEARTBEAT_PERIOD_US = 1_000_000
-# SET_MESSAGE_INTERVAL: message id → (rate key, lowest Hz, highest Hz); lowest 0 means it may be off
-STREAMS = {mavlink2.MAVLINK_MSG_ID_ODOMETRY: ("odometry_rate_hz", 1.0, 50.0),
-           mavlink2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("attitude_rate_hz", 0.0, 100.0),
-           mavlink2.MAVLINK_MSG_ID_HIGHRES_IMU: ("raw_imu_rate_hz", 0.0, 819.2)}
-
-
-@dataclass(frozen=True)
-class BridgeOptions:
-    system_id: int = 1
-    component_id: int = 191
-    frame_id: int = mavlink2.MAV_FRAME_LOCAL_FRD
-    estimator_type: int = mavlink2.MAV_ESTIMATOR_TYPE_VIO
-    odometry_rate_hz: float = 30.0
-    attitude_rate_hz: float = 50.0
-    forward: bool = True
-    sonar_min_m: float = 0.20
-    sonar_max_m: float = 7.65
-    raw_imu_rate_hz: float = 0.0
-    raw_gps: bool = False
-    param_write: str = "any"       # "signed-only": PARAM_SET must carry a verified signature
-
-
-def output_specs(options: BridgeOptions) -> list[ParamSpec]:
-    """The bridge's own live parameters (appended after the estimator's in index order)."""
-    return [
-        ParamSpec("NAV_ODOM_HZ", "odometry_rate_hz", None, "Hz", options.odometry_rate_hz, 1.0, 50.0,
-                  "ODOMETRY rate (ArduPilot drops it above 50 Hz)"),
-        ParamSpec("NAV_ATT_HZ", "attitude_rate_hz", None, "Hz", options.attitude_rate_hz, 0.0, 100.0,
-                  "ATTITUDE_QUATERNION rate, 0 off"),
-    ]
-
-
-@dataclass
-class BridgeStats:
-    messages_in: int = 0
-    bad_frames: int = 0
-    forwarded: int = 0
-    loops: int = 0                 # frames carrying our own ids (a routing loop), dropped
-    unknown: int = 0               # frames the dialect does not know (forwarded as broadcasts)
-    handler_errors: int = 0
-    sent: dict = field(default_factory=dict)
 
 
 class Bridge:

@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.diff or args.reset:
         return diff_or_reset(args)
-    from mavnav.bridge.bridge import BridgeOptions, output_specs
+    from mavnav.bridge.bridge_options import BridgeOptions, output_specs
     from mavnav.estimator.params import param_schema
 
     specs = list(param_schema()) + output_specs(BridgeOptions())
