@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from mavnav.estimator.options import InitialSigmas
-from mavnav.estimator.quaternion import euler_jacobian, quat_left_matrix
+from mavnav.estimator.quaternion import euler_jacobian, quat_left_matrix, quat_right_matrix
 from mavnav.estimator.state import EARTH_FIELD, MAG_BIAS, POS, QUAT, VEL, StateLayout
 
 POS_VAR_LIMIT_M2 = 1.0e10     # covariance blow-up thresholds that trigger a reset
@@ -63,6 +63,29 @@ def with_state_reset(x: np.ndarray, P: np.ndarray, k: int, value: float, sigma: 
     P[:, k] = 0.0
     P[k, k] = sigma ** 2
     return x, P
+
+
+def with_yaw_reset(x: np.ndarray, P: np.ndarray, yaw_change_rad: float, yaw_sigma_rad: float):
+    """``(x, P)`` turned by ``yaw_change_rad`` about NED down, the yaw σ set and its correlations dropped.
+
+    The attitude becomes ``q_z(δψ) ⊗ q`` (an earth-frame turn: roll and pitch unchanged), and the
+    quaternion block follows that linear map, ``q ↦ Q_L(q_z) q``. Then, with ``u = ½ Q_R(q)[:, 3]``
+    the way an earth-frame yaw perturbation moves q (``δq = u δψ``) and ``j = ∂ψ/∂q`` (``j u = 1``),
+    the oblique projection ``Π = I − u j`` takes the yaw out of P (``j Π = 0``) while leaving
+    roll, pitch and the norm direction as they were (``∂(roll, pitch)/∂q · u = 0``, ``j q = 0``),
+    and ``σ² u uᵀ`` puts the new yaw variance in: the yaw is σ, correlated with nothing. Fresh arrays.
+    """
+    half = 0.5 * yaw_change_rad
+    turn = quat_left_matrix(np.array([math.cos(half), 0.0, 0.0, math.sin(half)]))
+    x = x.copy()
+    x[QUAT] = turn @ x[QUAT]
+    u = 0.5 * quat_right_matrix(x[QUAT])[:, 3]
+    j = euler_jacobian(x[QUAT])[2]
+    T = np.eye(len(x))
+    T[QUAT, QUAT] = (np.eye(4) - np.outer(u, j)) @ turn
+    P = T @ P @ T.T
+    P[QUAT, QUAT] += yaw_sigma_rad ** 2 * np.outer(u, u)
+    return x, 0.5 * (P + P.T)
 
 
 def healthy(P: np.ndarray) -> bool:

@@ -50,6 +50,32 @@ class EkfResets:
         self.last_reset = ResetRecord(t_us, self.last_reset_reason, jump_p, jump_v)
         self._last_good_x = self.x.copy()
 
+    def reset_yaw(self, yaw_change_rad: float, sigma_rad: float, reason: str, t_us: int = 0,
+                  gps_ne: tuple | None = None) -> None:
+        """Turn the attitude by ``yaw_change_rad`` about NED down (σ ``sigma_rad``), yaw correlations dropped.
+
+        For a yaw source that must win over the estimate (the GPS-acceleration fit when the
+        magnetometer cannot be used), as ekf2's resetYawToEKFGSF: with ``gps_ne = (pos_ne_m,
+        pos_sigma_m, vel_ne_m_s, vel_sigma_m_s)`` the horizontal position and velocity are reset
+        to the GPS too (their correlations dropped), because what the filter integrated with the
+        wrong yaw is wrong with it: kept, it turned the new yaw back (SITL, a 0.3 G compass offset:
+        +18° reset, then another +15° within 0.7 s). ``reset_counter`` increments once.
+        """
+        x, P = covariance.with_yaw_reset(self.x, self.P, yaw_change_rad, sigma_rad)
+        jump_p = jump_v = 0.0
+        if gps_ne is not None:
+            pos_ne, pos_sigma, vel_ne, vel_sigma = gps_ne
+            jump_p = float(np.hypot(*(np.asarray(pos_ne) - x[0:2])))
+            jump_v = float(np.hypot(*(np.asarray(vel_ne) - x[3:5])))
+            for k, value, sigma in ((0, pos_ne[0], pos_sigma), (1, pos_ne[1], pos_sigma),
+                                    (3, vel_ne[0], vel_sigma), (4, vel_ne[1], vel_sigma)):
+                x, P = covariance.with_state_reset(x, P, k, float(value), sigma)
+        self.x, self.P = x, P
+        self.reset_counter += 1
+        self.last_reset_reason = reason
+        self.last_reset = ResetRecord(t_us, reason, jump_p, jump_v)
+        self._last_good_x = self.x.copy()
+
     def reset_down(self, pos_down_m: float, sigma_m: float, reason: str) -> None:
         """Jump the down position to ``pos_down_m`` (σ ``sigma_m``), its correlations dropped.
 

@@ -16,6 +16,7 @@ Pure functions and one small accumulator; the pipeline decides when a fit is use
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,50 +85,77 @@ def fit_yaw_error(accel_gps_ne_m_s2: np.ndarray, accel_est_ne_m_s2: np.ndarray,
 class AccelPairWindow:
     """Pairs of (GPS, filter) horizontal accelerations over the last ``window_s`` of fixes.
 
-    Feed :meth:`add_specific_force` with every IMU sample's specific force in NED (from the
-    filter's attitude) and :meth:`add_gps_velocity` with every fix's NED velocity at its valid
-    time; each fix after the first closes one interval. IMU samples are averaged per interval by
-    time, so the two sides cover the same span.
+    Feed :meth:`add_specific_force` with every filter step's time and specific force in NED (from
+    the filter's attitude) and :meth:`add_gps_velocity` with every fix's NED velocity at its valid
+    time; each fix after the first closes one interval, and the steps whose time falls in it are
+    averaged, so the two sides cover the same span even though a fix arrives its latency after
+    its valid time (0.1 s of misalignment at a box corner, where the acceleration turns 90° in a
+    few seconds, biased the fit by degrees in SITL). An interval spans at least ``min_interval_s``
+    (fixes in between only extend it): differencing velocities 0.1 s apart turns a 0.1 m/s
+    velocity noise into 1.4 m/s² of acceleration noise, more than a vehicle's manoeuvres; over
+    0.5 s it is 0.28 m/s².
+
+    The filter's yaw error changes while the window fills (its own updates correct it): each
+    interval keeps the yaw the updates had turned by its end (``correction_rad``: the sum of the
+    updates' yaw changes, not the vehicle's turning, which the NED vectors already carry), and
+    :meth:`fit` turns every filter-side vector by the corrections made since, so the fit is the
+    error of the present yaw, not the window's average.
     """
 
-    def __init__(self, window_s: float = 10.0) -> None:
+    def __init__(self, window_s: float = 10.0, min_interval_s: float = 0.5) -> None:
         self.window_s = window_s
-        self._pairs: list[tuple[float, np.ndarray, np.ndarray]] = []    # (t_end_s, a_gps, a_est)
+        self.min_interval_s = min_interval_s
+        self._pairs: list[tuple[float, np.ndarray, np.ndarray, float]] = []   # (t_end_s, a_gps, a_est, yaw)
         self._last_fix: tuple[float, np.ndarray] | None = None
-        self._sum_ne = np.zeros(2)
-        self._samples = 0
+        self._steps: deque[tuple[float, float, float, float]] = deque(maxlen=4096)   # (t_s, f_n, f_e, f_d)
 
-    def add_specific_force(self, specific_force_ned_m_s2: np.ndarray) -> None:
-        """One IMU sample's specific force in NED, m/s² (only north and east are used)."""
-        self._sum_ne[0] += specific_force_ned_m_s2[0]
-        self._sum_ne[1] += specific_force_ned_m_s2[1]
-        self._samples += 1
+    def add_specific_force(self, t_s: float, specific_force_ned_m_s2: np.ndarray) -> None:
+        """One filter step's time (s, the middle of its interval) and specific force in NED, m/s²."""
+        f = specific_force_ned_m_s2
+        self._steps.append((t_s, float(f[0]), float(f[1]), float(f[2])))
 
-    def add_gps_velocity(self, t_s: float, vel_ne_m_s: np.ndarray, max_interval_s: float = 1.0) -> None:
-        """A fix's north/east velocity at its valid time ``t_s``; closes the interval since the last.
+    def _mean_force_until(self, t0_s: float, t1_s: float) -> np.ndarray | None:
+        """The mean of the steps in ``(t0, t1]``; steps up to ``t1`` are used up."""
+        n = e = d = 0.0
+        count = 0
+        while self._steps and self._steps[0][0] <= t1_s:
+            t, fn, fe, fd = self._steps.popleft()
+            if t > t0_s:
+                n, e, d, count = n + fn, e + fe, d + fd, count + 1
+        return np.array([n / count, e / count, d / count]) if count else None
+
+    def add_gps_velocity(self, t_s: float, vel_ne_m_s: np.ndarray, correction_rad: float = 0.0,
+                         max_interval_s: float = 1.0) -> None:
+        """A fix's north/east velocity at its valid time ``t_s`` and the yaw correction so far;
+        closes the interval since the last.
 
         An interval longer than ``max_interval_s`` (a GPS outage) is dropped, not averaged over."""
         v = np.asarray(vel_ne_m_s, dtype=float)[:2]
-        if self._last_fix is not None and self._samples:
+        if self._last_fix is not None:
             t0, v0 = self._last_fix
             dt = t_s - t0
-            if 0.0 < dt <= max_interval_s:
-                self._pairs.append((t_s, (v - v0) / dt, self._sum_ne / self._samples))
+            if 0.0 < dt < 0.99 * self.min_interval_s:     # (0.99: fixes at exactly that period)
+                return                         # the interval goes on to a later fix
+            force = self._mean_force_until(t0, t_s)
+            if force is not None and 0.0 < dt <= max_interval_s:
+                self._pairs.append((t_s, (v - v0) / dt, force, correction_rad))
         self._last_fix = (t_s, v)
-        self._sum_ne = np.zeros(2)
-        self._samples = 0
         while self._pairs and self._pairs[0][0] <= t_s - self.window_s:
             self._pairs.pop(0)
 
-    def fit(self, vel_sigma_m_s: float) -> YawFit | None:
-        """The yaw fit over the window; the GPS acceleration σ is ``vel_sigma·√2 / mean interval``."""
+    def fit(self, vel_sigma_m_s: float, correction_now_rad: float = 0.0) -> YawFit | None:
+        """The fit of the filter's yaw of now (``correction_now_rad``: the correction so far); the
+        GPS acceleration σ is ``vel_sigma·√2 / mean interval``."""
         if len(self._pairs) < 2:
             return None
         span = self._pairs[-1][0] - self._pairs[0][0]
         interval = span / (len(self._pairs) - 1)
         g = np.array([p[1] for p in self._pairs])
-        e = np.array([p[2] for p in self._pairs])
-        return fit_yaw_error(g, e, vel_sigma_m_s * math.sqrt(2.0) / interval)
+        f = np.array([p[2] for p in self._pairs])
+        turn = correction_now_rad - np.array([p[3] for p in self._pairs])
+        c, s = np.cos(turn), np.sin(turn)
+        f = np.column_stack((c * f[:, 0] - s * f[:, 1], s * f[:, 0] + c * f[:, 1], f[:, 2]))
+        return fit_yaw_error(g, f[:, 0:2], vel_sigma_m_s * math.sqrt(2.0) / interval)
 
     def clear(self) -> None:
         """Forget the window (after a yaw reset the filter's side is in another frame)."""

@@ -98,6 +98,10 @@ class EstimatorConfig:
     baro_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
     gps_delay_compensation: bool = setting(True, doc="model bias: fuse each fix against the state at its valid "
                                                      "time (gps.latency_ms before arrival); thesis: always off")
+    gps_yaw_fallback: bool = setting(False, doc="model bias, experimental: reset the yaw to the one GPS velocity "
+                                                "and the accelerometer show when the compass cannot be used (none at "
+                                                "start, gated out 5 s, or off by > 15° and 4σ for 10 s), at most twice "
+                                                "a flight, as EKF-GSF (limits: mavnav/gps_yaw_fallback.py)")
     filter_rate_hz: float = setting(204.8, min=10.0, max=819.2, unit="Hz",
                                     doc="model bias: EKF predict rate; the IMU front end accumulates delta angle and "
                                         "velocity (coning, sculling) between predicts")

@@ -1,7 +1,9 @@
 """Starting the filter: alignment at rest, the NED origin and the start position (see mavnav/pipeline.py).
 
 Average the IMU at rest for ``align_s`` (roll/pitch from the accelerometer, yaw from the
-magnetometer), take the first good GPS fix (or the configured origin). The NED origin is the fix's
+magnetometer, when most of the alignment read an Earth-like field: else yaw 0, reported, for the
+experimental GPS fallback to align in flight, mavnav/gps_yaw_fallback.py), take the first good GPS
+fix (or the configured origin). The NED origin is the fix's
 latitude/longitude at ground level: its height minus the sonar range when the sonar is valid, so
 the start sits at ``p_d = −range``. The barometer's reference pressure is the mean pressure
 during alignment. A log that starts mid-flight (GPS speed above ``MOVING_START_M_S``, model
@@ -50,7 +52,9 @@ def start_state(ekf, options, recent: list[ImuSample], ranges: list[RangeSample]
     ``options.declination_rad`` (from ``declination_fn`` at the origin, float32-exact)."""
     recent_start_us = recent[0].t_us
     accel = np.mean([s.accel_m_s2 for s in recent], axis=0)
-    mag = np.mean([s.mag_gauss for s in recent], axis=0)
+    # the compass only if most of alignment read an Earth-like field (else: no yaw from it)
+    mags = [s.mag_gauss for s in recent if sample_checks.mag_earthlike(s.mag_gauss)]
+    mag = np.mean(mags, axis=0) if 2 * len(mags) > len(recent) else np.full(3, math.nan)
     # an imported log carries 0 Pa until its first barometer reading: no pressure, not a reading
     pressures = [s.pressure_pa for s in recent if s.pressure_pa > 0]
     pressure = float(np.mean(pressures)) if pressures else 0.0

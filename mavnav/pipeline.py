@@ -74,8 +74,10 @@ from mavnav.estimator.geodesy import GeoOrigin, geodetic_to_ned
 from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
 from mavnav.estimator.measurements import gps_position, gps_velocity, mag_yaw
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
+from mavnav.estimator.state import QUAT
 from mavnav.estimator.status import FusionStatus
 from mavnav.filter_start import start_state
+from mavnav.gps_yaw_fallback import GpsYawFallback
 from mavnav.height_policy import HeightPolicy
 from mavnav.saturation import SaturationCoast, coast_inputs, widen_for_saturation
 from mavnav.state_history import StateHistory
@@ -97,6 +99,7 @@ class PipelineOptions:
     gps_delay_compensation: bool = False   # fuse fixes against the state at their valid time
     gps_history_s: float = 1.0             # how far back that state is kept (≥ the GPS latency)
     filter_rate_hz: float = DEFAULT_FILTER_RATE_HZ   # model bias: EKF predict rate (IMU front end)
+    gps_yaw_fallback: bool = False         # model bias: yaw reset to the GPS-acceleration fit (gps_yaw_fallback.py)
 
 
 @dataclass
@@ -143,6 +146,7 @@ class Pipeline:
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
         self._saturation = SaturationCoast()
         self._clipped = False         # a saturated sample since the last predict (accel-bias inhibit)
+        self._gps_yaw = GpsYawFallback() if options.gps_yaw_fallback and ekf.layout.has_bias else None
 
     @property
     def initialized(self) -> bool:
@@ -231,14 +235,30 @@ class Pipeline:
         if d is None:
             return None
         clipped, self._clipped = self._clipped, False
-        return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
-                                d.extra_accel_var, clipped).ok
+        ok = self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
+                              d.extra_accel_var, clipped).ok
+        if self._gps_yaw is not None:
+            self._gps_yaw.on_filter_step(d.t_us - round(5e5 * d.dt_s), self.ekf.quaternion, d.accel_m_s2)
+        return ok
+
+    def _check_yaw_against_gps(self, fix: GpsFix, pos_ned_m: np.ndarray, r_pos: list | None) -> None:
+        """Feed the GPS-acceleration yaw fit; reset the yaw (and the horizontal position and velocity
+        to this fix, as ekf2 does) when it says the heading is lost."""
+        vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
+        decision = self._gps_yaw.on_gps_velocity(fix.t_us, vel, fix.speed_acc_m_s)
+        if decision is not None:
+            p = self.ekf.params
+            pos_sigma = math.sqrt(r_pos[0]) if r_pos else p.gps_xy_sigma_m
+            r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
+            vel_sigma = math.sqrt(r_vel[0]) if r_vel else p.gps_vel_sigma_m_s
+            self.ekf.reset_yaw(decision.yaw_change_rad, decision.sigma_rad, decision.reason, fix.t_us,
+                               (pos_ned_m[0:2], pos_sigma, vel, vel_sigma))
+            self.events.append(("warning", decision.reason))       # → STATUSTEXT
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
         if not sample_checks.mag_ok(sample.mag_gauss):
-            self.stats.rejected_inputs += 1      # NaN/inf must not enter the alignment average
-            return
+            self.stats.rejected_inputs += 1      # NaN/inf never enter the alignment's compass average
         self._align.append(sample)
         need = max(1, round(self.options.align_s / self.options.imu_period_s))
         if len(self._align) > 4 * need:
@@ -249,6 +269,11 @@ class Pipeline:
         s = start_state(self.ekf, self.options, self._align[-need:], self._align_ranges, self._gps, self.origin)
         self.origin, self._mag_ref = s.origin, s.mag_ref
         self.ekf.initialize(s.pos_ned_m, s.vel_ned_m_s, s.quat, s.sigmas)
+        if s.mag_ref is None and self.ekf.layout.has_bias:
+            if self._gps_yaw is not None:
+                self._gps_yaw.start_without_compass()
+            self.events.append(("warning", "no usable compass at start: yaw unknown" +
+                                (", from the GPS once the vehicle manoeuvres" if self._gps_yaw else "")))
         self._ref_pressure_pa = s.ref_pressure_pa
         self._start_height_m = s.start_height_m
         self._gps.clear()
@@ -258,6 +283,12 @@ class Pipeline:
 
     # -- fusion in priority order ----------------------------------------------------------------
     def _fuse_pending(self, sample: ImuSample) -> None:
+        x_predicted = self.ekf.x
+        self._fuse_each(sample)
+        if self._gps_yaw is not None and self.ekf.x is not x_predicted:   # something was fused
+            self._gps_yaw.on_correction(x_predicted[QUAT], self.ekf.x[QUAT])
+
+    def _fuse_each(self, sample: ImuSample) -> None:
         ekf = self.ekf
         for fix in self._gps:
             pos = geodetic_to_ned(self.origin, fix.lat_deg, fix.lon_deg, fix.height_m)
@@ -274,6 +305,8 @@ class Pipeline:
                     vel = vel + shift[3:5]
                 r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
                 self._report(ekf.fuse_gps_velocity(vel, fix.t_us, r_vel))
+                if self._gps_yaw is not None:
+                    self._check_yaw_against_gps(fix, pos, r_pos)
         self._gps.clear()
         for r in self._sonar:
             self._report(self._height.fuse_sonar(r, self.options.gps_delay_compensation))
@@ -281,13 +314,18 @@ class Pipeline:
         t = sample.t_us
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
-            if sample_checks.mag_ok(sample.mag_gauss):
+            if self._gps_yaw is not None and self._gps_yaw.mag_excluded:
+                pass                             # the compass contradicted the GPS (gps_yaw_fallback.py)
+            elif sample_checks.mag_earthlike(sample.mag_gauss):
                 mag = np.array(sample.mag_gauss)
                 scale = 1.0
                 if ekf.layout.has_bias and self._mag_ref is not None:   # model bias: de-weight a disturbed field
                     scale = mag_yaw.disturbance_scale(*mag_yaw.field_magnitude_and_inclination(mag, ekf.x[6:10]),
                                                       *self._mag_ref)
-                self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
+                status = ekf.fuse_mag(mag, self.options.declination_rad, t, scale)
+                self._report(status)
+                if status.fused and self._gps_yaw is not None:
+                    self._gps_yaw.on_mag_fused(t)
             else:
                 self.stats.rejected_inputs += 1
         if t >= self._next_baro_us and self._ref_pressure_pa:

@@ -16,6 +16,8 @@ from mavnav.drivers.samples import GpsFix, ImuSample
 from mavnav.estimator.input_checks import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S
 
 MAG_LIMIT_GAUSS = 16.0
+# the Earth's field is 0.22–0.67 G everywhere (WMM); outside these a reading is not the Earth's
+EARTH_FIELD_MIN_GAUSS, EARTH_FIELD_MAX_GAUSS = 0.1, 1.0
 PRESSURE_MIN_PA = 1_000.0         # ≈ 31 km up
 PRESSURE_MAX_PA = 120_000.0       # above any sea-level record (108.4 kPa)
 GPS_ALT_MIN_M, GPS_ALT_MAX_M = -500.0, 10_000.0
@@ -40,6 +42,14 @@ def motion_ok(sample: ImuSample) -> bool:
 
 def mag_ok(mag_gauss) -> bool:
     return _within(mag_gauss, MAG_LIMIT_GAUSS)
+
+
+def mag_earthlike(mag_gauss) -> bool:
+    """A finite reading whose magnitude could be the Earth's field (a dead or saturated compass,
+    or a magnet beside it, is not)."""
+    if not mag_ok(mag_gauss):
+        return False
+    return EARTH_FIELD_MIN_GAUSS <= math.sqrt(sum(v * v for v in mag_gauss)) <= EARTH_FIELD_MAX_GAUSS
 
 
 def pressure_ok(pressure_pa: float) -> bool:

@@ -76,6 +76,7 @@ class ImuModel:
         self._chunk = chunk
         self._noise = np.empty((0, 17))
         self._i = 0
+        self.mag_offset_gauss_frd: np.ndarray | None = None   # a hard-iron offset nobody calibrated out
         self._realistic = errors.vibration_line_m_s2 > 0 or errors.vibration_white_m_s2 > 0 or \
             errors.vibration_gyro_rad_s > 0 or any(errors.mag_motor_gauss_frd)
         # its own stream, so the default scenarios draw exactly what they always drew
@@ -105,6 +106,8 @@ class ImuModel:
         pressure = pressure_at_height(-truth.pos_ned[2], self._p0) + self._baro_drift + e.baro_noise_pa * n[16]
         if self._realistic:
             gyro, accel, mag = self._motor_effects(truth, gyro, accel, mag)
+        if self.mag_offset_gauss_frd is not None:
+            mag = mag + self.mag_offset_gauss_frd
         return gyro, accel, mag, pressure
 
     def _motor_effects(self, truth: TruthState, gyro, accel, mag):

@@ -58,6 +58,7 @@ def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
                                          declination_fn=declination_fn if e.declination_from_wmm else None,
                                          gps_delay_compensation=e.gps_delay_compensation and e.model == "bias",
                                          gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms),
+                                         gps_yaw_fallback=e.gps_yaw_fallback and e.model == "bias",
                                          filter_rate_hz=e.filter_rate_hz))
 
 

@@ -34,7 +34,7 @@ def test_no_acceleration_gives_no_yaw():
 def test_a_window_of_a_manoeuvre_recovers_a_40_degree_heading_error():
     """A vehicle weaving north-east; the filter's heading is 40° off, so its NED specific force is turned."""
     yaw_error = math.radians(40.0)
-    imu_hz, gps_hz, window = 200.0, 5.0, AccelPairWindow(window_s=10.0)
+    imu_hz, gps_hz, window = 200.0, 5.0, AccelPairWindow(window_s=10.0, min_interval_s=0.2)
     rng = np.random.default_rng(1)
 
     def accel_true(t: float) -> np.ndarray:      # m/s², NED horizontal
@@ -51,7 +51,7 @@ def test_a_window_of_a_manoeuvre_recovers_a_40_degree_heading_error():
             for i in range(steps_per_fix):       # the samples between the previous fix and this one
                 t = t_fix - 1 / gps_hz + (i + 0.5) / imu_hz
                 wrong = rotate(accel_true(t)[None, :], -yaw_error)[0]
-                window.add_specific_force(np.array([*wrong, -9.8]) + rng.normal(0.0, 0.2, 3))
+                window.add_specific_force(t, np.array([*wrong, -9.8]) + rng.normal(0.0, 0.2, 3))
         window.add_gps_velocity(t_fix, vel_true(t_fix) + rng.normal(0.0, 0.05, 2))
         fit = window.fit(0.05)
     assert fit is not None
@@ -63,13 +63,13 @@ def test_a_window_of_a_manoeuvre_recovers_a_40_degree_heading_error():
 
 
 def test_an_outage_interval_is_dropped_not_averaged_over():
-    window = AccelPairWindow()
+    window = AccelPairWindow(min_interval_s=0.1)
     window.add_gps_velocity(0.0, np.zeros(2))
-    window.add_specific_force(np.array([1.0, 0.0, -9.8]))
+    window.add_specific_force(2.5, np.array([1.0, 0.0, -9.8]))
     window.add_gps_velocity(5.0, np.array([5.0, 0.0]))        # 5 s without a fix: dropped
-    window.add_specific_force(np.array([1.0, 0.0, -9.8]))
+    window.add_specific_force(5.1, np.array([1.0, 0.0, -9.8]))
     window.add_gps_velocity(5.2, np.array([5.2, 0.0]))
-    window.add_specific_force(np.array([1.0, 0.0, -9.8]))
+    window.add_specific_force(5.3, np.array([1.0, 0.0, -9.8]))
     window.add_gps_velocity(5.4, np.array([5.4, 0.0]))
     fit = window.fit(0.05)
     assert fit.intervals == 2

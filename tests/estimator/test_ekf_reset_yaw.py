@@ -1,0 +1,55 @@
+"""A yaw reset (Ekf.reset_yaw: the GPS-acceleration yaw when the magnetometer cannot be used) turns
+the attitude about NED down only, sets the yaw σ and leaves nothing correlated with the old yaw."""
+
+import math
+
+import numpy as np
+
+from mavnav.estimator.ekf import Ekf, EkfOptions
+from mavnav.estimator.quaternion import quat_from_euler
+from tests.estimator.helpers import DT, REST_ACCEL, assert_spd
+
+
+def flown_filter() -> Ekf:
+    """Tilted, turning and fused a few times, so P has attitude correlations with everything."""
+    ekf = Ekf(EkfOptions(model="bias"))
+    ekf.initialize([1.0, 2.0, -3.0], [2.0, 1.0, 0.0], quat_from_euler(0.17, -0.09, 0.52))
+    for k in range(2000):
+        ekf.predict([0.01, -0.02, 0.2], REST_ACCEL + [0.8, -0.3, 0.0], DT)
+        if k % 160 == 0:
+            ekf.fuse_gps_position(ekf.position_ned + 0.1, k)
+            ekf.fuse_gps_velocity(ekf.velocity_ned[:2] + 0.05, k)
+    return ekf
+
+
+def test_a_yaw_reset_turns_only_the_yaw_and_replaces_its_variance():
+    ekf = flown_filter()
+    before_euler, before_P, resets = ekf.euler.copy(), ekf.P.copy(), ekf.reset_counter
+    before_pose = ekf.pose_covariance()
+    ekf.reset_yaw(0.7, math.radians(4.0), "yaw reset from GPS")
+    after = ekf.euler
+    np.testing.assert_allclose(after[:2], before_euler[:2], atol=1e-12)             # roll, pitch
+    assert math.isclose(math.remainder(after[2] - before_euler[2] - 0.7, math.tau), 0.0, abs_tol=1e-12)
+    assert_spd(ekf.P)
+    pose = ekf.pose_covariance()
+    assert math.isclose(pose[5, 5], math.radians(4.0) ** 2, rel_tol=1e-9)          # yaw σ as set
+    np.testing.assert_allclose(pose[5, :5], 0.0, atol=1e-15)                        # no yaw correlation left
+    np.testing.assert_array_equal(ekf.P[0:6, 0:6], before_P[0:6, 0:6])              # position, velocity kept
+    np.testing.assert_array_equal(ekf.P[10:, 10:], before_P[10:, 10:])              # biases kept
+    assert ekf.reset_counter == resets + 1
+    # roll and pitch keep their variances and their correlation with position
+    np.testing.assert_allclose(pose[3:5, 3:5], before_pose[3:5, 3:5], rtol=1e-6)
+    np.testing.assert_allclose(pose[0:3, 3:5], before_pose[0:3, 3:5], rtol=1e-6, atol=1e-12)
+
+
+def test_with_a_gps_fix_the_horizontal_position_and_velocity_are_reset_too():
+    ekf = flown_filter()
+    before_P = ekf.P.copy()
+    ekf.reset_yaw(-0.4, 0.05, "yaw reset from GPS", 7, ((10.0, -4.0), 0.8, (1.5, -0.5), 0.2))
+    np.testing.assert_array_equal(ekf.position_ned[:2], [10.0, -4.0])
+    np.testing.assert_array_equal(ekf.velocity_ned[:2], [1.5, -0.5])
+    assert ekf.P[0, 0] == 0.8 ** 2 and ekf.P[3, 3] == 0.2 ** 2
+    np.testing.assert_array_equal(ekf.P[0, 1:], 0.0)                                # correlations dropped
+    assert ekf.P[2, 2] == before_P[2, 2] and ekf.P[5, 5] == before_P[5, 5]          # down kept
+    assert ekf.last_reset.t_us == 7 and ekf.last_reset.position_jump_m > 1.0
+    assert_spd(ekf.P)
