@@ -1,20 +1,28 @@
 """Wall-clock load figures for benchmarks/RELIABILITY.md: `mavnav sitl --realtime` under load.
 
-    python benchmarks/realtime_load.py [--seconds 10] [--rt-priority 10] [--into benchmarks/RELIABILITY.md]
+    python benchmarks/realtime_load.py [--seconds 10] [--rt-priority 10] [--repeat 2] [--into benchmarks/RELIABILITY.md]
 
 Runs tests/reliability/realtime_load.py's cases (quiet, a 10 000 msg/s UDP flood from another
-process, a TCP ground station that never reads, an autopilot pty that is never drained) and the
-same quiet run with a 30 ms sleep in every link read, against the limits: 0 IMU samples lost (the
-fake's own count), ODOMETRY ≥ 29 Hz at the receiver, loop latency p99 ≤ 2 ms. Each case runs
-under the normal scheduler and, when ``--rt-priority`` is not 0 and the kernel allows it, with
-the bridge's loop thread under SCHED_FIFO (``mavnav run --rt-priority``). With ``--into`` the
-section replaces its previous version in that file (between its markers) or is appended.
+process, a TCP ground station that never reads, an autopilot pty that is never drained), the
+flood with forwarding off, and two deliberate stalls: 30 ms in every link read of the bridge's
+loop, and 30 ms once a second in the IMU's acquisition process itself; against the limits: 0 IMU
+samples lost (the fake's own count) and 0 dropped between the processes, ODOMETRY ≥ 29 Hz at the
+receiver, loop latency p99 ≤ 2 ms. Each case runs ``--repeat`` times under the normal scheduler
+and, when ``--rt-priority`` is not 0 and the kernel allows it, with the acquisition process under
+SCHED_FIFO at that priority (the bridge's loop one below: ``mavnav run --rt-priority``).
+
+The reference in the same run: before each scheduler's cases, a minimal reader (a 10-line loop that
+only waits on a timerfd at 819.2 Hz, the fake DIO1's, under the same scheduler) counts the edges
+it missed: what this machine's scheduler alone costs any reader, whatever its work.
+With ``--into`` the section replaces its previous version in that file (between its markers) or
+is appended.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -29,46 +37,95 @@ NO_FORWARD = {"[mavlink]\n": "[mavlink]\nforward = false\n"}
 BEGIN, END = "<!-- realtime-load: begin -->", "<!-- realtime-load: end -->"
 
 
-def runs_at(seconds: float, rt_priority: int) -> list[dict]:
+_REFERENCE_CHILD = """
+import os, select, sys, time
+from mavnav.sitl.devices.timer_line import TimerLineRequest
+if {rt}:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({rt}))
+line, period = TimerLineRequest(), 1220700
+start = time.monotonic_ns() + 10_000_000
+line.arm(start, period)
+poller = select.poll()
+poller.register(line.fd, select.POLLIN)
+missed = reads = 0
+while time.monotonic_ns() < start + {seconds} * 1e9:
+    poller.poll(50)
+    missed += len(line.read_edge_events()) - 1 + line.overflows
+    line.overflows = 0
+    reads += 1
+print(reads, missed)
+"""
+
+
+def reference_reader(seconds: float, rt_priority: int) -> tuple[int, int]:
+    """(edges read, edges missed) by a reader that does nothing else, for ``seconds``."""
+    code = _REFERENCE_CHILD.format(rt=rt_priority, seconds=seconds)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    reads, missed = out.split()
+    return int(reads), int(missed)
+
+
+def runs_at(seconds: float, rt_priority: int, repeat: int) -> list[dict]:
     def one(case, **kw):
         return realtime_load(Path(tempfile.mkdtemp()), case, seconds, rt_priority=rt_priority, **kw)
-    runs = [one(case) for case in CASES]
-    runs.append(one("flood", replace=NO_FORWARD))
-    runs[-1]["case"] = "flood, mavlink.forward = false"
-    runs.append(one("quiet", stall_ms=30.0))
+    runs = []
+    for _ in range(repeat):
+        runs += [one(case) for case in CASES]
+        runs.append(one("flood", replace=NO_FORWARD))
+        runs[-1]["case"] = "flood, mavlink.forward = false"
+        runs.append(one("quiet", stall_ms=30.0))
+        runs.append(one("quiet", imu_stall_ms=30.0))
     return runs
 
 
-def section(seconds: float, rt_priority: int) -> list[str]:
+def row(r: dict) -> str:
+    name = r["case"] + (f", {r['stall_ms']:g} ms stall in every link read" if r["stall_ms"] else "")
+    if r["imu_stall_ms"]:
+        name += f", {r['imu_stall_ms']:g} ms stall of the acquisition process once a second"
+    if r["case"].startswith("flood"):
+        name += f" ({r['sent']} sent, {r['messages_in']} decoded)"
+    sched = f"SCHED_FIFO {r['rt_priority']}" if r["rt_priority"] else "normal"
+    broken = failures(r)
+    return (f"| {name} | {sched} | {r['imu_latched']} | {r['imu_lost']} / {r['imu_dropped']} | "
+            f"{r['latency_p50_us'] / 1000:.2f} / {r['latency_p99_us'] / 1000:.2f} / "
+            f"{r['latency_max_us'] / 1000:.1f} | {r['odometry_hz']:.1f} Hz | {r['bridge_cpu_pct']:.1f} % "
+            f"({r['thread_cpu_pct']:.1f} + {r['acquisition_cpu_pct']:.1f}) | "
+            f"{r['drops']} / {r['over_budget']} | {'pass' if not broken else 'FAIL: ' + ', '.join(broken)} |")
+
+
+def section(seconds: float, rt_priority: int, repeat: int) -> list[str]:
     load0 = os.getloadavg()
-    runs = runs_at(seconds, 0)
-    if rt_priority:
-        runs += runs_at(seconds, rt_priority)
+    schedulers = [0] + ([rt_priority] if rt_priority else [])
+    references, runs = [], []
+    for rt in schedulers:
+        references.append((rt, *reference_reader(seconds, rt)))
+        runs += runs_at(seconds, rt, repeat)
     load1 = os.getloadavg()
-    top = header("x", f"python benchmarks/realtime_load.py --seconds {seconds:g} --rt-priority {rt_priority}")
+    top = header("x", f"python benchmarks/realtime_load.py --seconds {seconds:g} --rt-priority {rt_priority} "
+                      f"--repeat {repeat}")
     lines = [BEGIN, "## Load in real time (`mavnav sitl --realtime`)", "", top[2], top[3], top[4], "",
-             f"Load average of the machine (2 cores, shared) before / after: {load0[0]:.1f} / {load1[0]:.1f}.", "",
-             f"Limits: {LIMITS['imu_lost']} IMU samples lost, ODOMETRY ≥ {LIMITS['odometry_hz']:g} Hz at the "
-             f"receiver, loop latency p99 ≤ {LIMITS['latency_p99_us'] / 1000:g} ms.", "",
-             "| case | loop thread | IMU latched | lost (fake's count) | loop latency p50 / p99 / worst ms | "
-             "ODOMETRY at the receiver | bridge CPU (fake chip out) | link drops out / frames over budget in | "
-             "verdict |",
+             f"Load average of the machine (2 cores, shared with other jobs) before / after: {load0[0]:.1f} / "
+             f"{load1[0]:.1f}.", "",
+             f"Limits: {LIMITS['imu_lost']} IMU samples lost or dropped, ODOMETRY ≥ {LIMITS['odometry_hz']:g} Hz at "
+             f"the receiver, loop latency p99 ≤ {LIMITS['latency_p99_us'] / 1000:g} ms.", "",
+             "Reference in the same run, a reader that does nothing but wait on the same 819.2 Hz timer "
+             f"for {seconds:g} s: " + "; ".join(
+                 f"{'SCHED_FIFO ' + str(rt) if rt else 'normal scheduler'}: {missed} edges missed of {reads + missed}"
+                 for rt, reads, missed in references) + ".", "",
+             "| case | acquisition | IMU latched | lost (fake's count) / dropped in the hand-over | "
+             "loop latency p50 / p99 / worst ms | ODOMETRY at the receiver | "
+             "bridge CPU (loop thread + acquisition process) | link drops out / frames over budget in | verdict |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for r in runs:
-        name = r["case"] + (f", {r['stall_ms']:g} ms stall in every link read" if r["stall_ms"] else "")
-        if r["case"].startswith("flood"):
-            name += f" ({r['sent']} sent, {r['messages_in']} decoded)"
-        sched = f"SCHED_FIFO {r['rt_priority']}" if r["rt_priority"] else "normal"
-        broken = failures(r)
-        lines.append(f"| {name} | {sched} | {r['imu_latched']} | {r['imu_lost']} | "
-                     f"{r['latency_p50_us'] / 1000:.2f} / {r['latency_p99_us'] / 1000:.2f} / "
-                     f"{r['latency_max_us'] / 1000:.1f} | {r['odometry_hz']:.1f} Hz | {r['bridge_cpu_pct']:.1f} % | "
-                     f"{r['drops']} / {r['over_budget']} | {'pass' if not broken else 'FAIL: ' + ', '.join(broken)} |")
-    lines += ["", "The fake ADIS16407 runs free on the chip's schedule (no simulator thread latches it), so a "
-              "lost sample is one the bridge read too late; the loop latency is from the data-ready edge, "
-              "as far as a 16-event gpiod buffer can tell (≈ 19 ms at most). The bridge CPU is its thread's, "
-              "less the fake SPI chip's frames (booked by the fake); the rest of the simulator runs in "
-              "another thread (sharing the GIL: under SCHED_FIFO it runs one priority below the bridge).", END]
+    lines += [row(r) for r in runs]
+    lines += ["", "The IMU is read by its own acquisition process (`mavnav/bridge/imu_acquisition.py`: the real "
+              "driver, GC frozen and off, SCHED_FIFO with `--rt-priority`), on the fake ADIS16407 running free on "
+              "the chip's schedule (its DIO1 a kernel timer), so a lost sample is one that process read too late, "
+              "by the fake's register-level count; samples reach the bridge through a bounded pipe (≈ 0.5 s) that "
+              "counts what it drops. The loop latency is from each sample's data-ready edge to the bridge having "
+              "it. The bridge CPU is its loop thread's plus the acquisition process's, less the fake SPI chip's "
+              "frames (booked by the fake); the rest of the simulator (GPS, sonar, fake autopilot) runs in "
+              "another thread of the bridge's process, excluded. The link-read stall fails on the latency limit "
+              "(the samples wait in the pipe, none is lost); the acquisition stall fails on samples lost.", END]
     return lines
 
 
@@ -76,9 +133,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rt-priority", type=int, default=10, help="0: the normal scheduler only")
+    parser.add_argument("--repeat", type=int, default=2, help="runs of each case per scheduler")
     parser.add_argument("--into", type=Path)
     args = parser.parse_args()
-    text = "\n".join(section(args.seconds, args.rt_priority))
+    text = "\n".join(section(args.seconds, args.rt_priority, args.repeat))
     print(text)
     if args.into:
         old = args.into.read_text() if args.into.exists() else ""

@@ -1,35 +1,44 @@
 """``mavnav sitl --realtime``: the simulated vehicle on the wall clock, so a stall is a stall.
 
-The fake ADIS16407 runs free on the chip's own clock (:meth:`FakeAdis16407.run_free`): no thread
-latches its samples; at each SPI frame it works out from ``time.monotonic_ns`` which 819.2 Hz
-sample is in its registers now, and its DIO1 line is a kernel timer on the same schedule
-(:class:`mavnav.sitl.devices.timer_line.TimerLineRequest`). So the samples lost are counted by
-the fake at the register level (latched, then overwritten unread) and nothing but the bridge
-being late can lose one: not the GIL handing over to a simulator thread, not a late simulator.
+Three parts, as on a vehicle:
 
-The rest of the world — GPS fixes at 10 Hz, the sonar's range at 100 Hz, the fake autopilot on
-its pty, the errors versus truth at 10 Hz — runs in one thread of its own on the same clock.
-The IMU samples (truth and error models, ≈ 0.2 ms each in Python) are computed before the run,
-as a function of the sample index, since the world is open loop.
+- The IMU acquisition process (:mod:`mavnav.sitl.imu_process`, started through
+  :class:`mavnav.bridge.imu_process.ImuProcess` exactly as ``mavnav run`` starts the real one):
+  the real driver reads the register-level fake ADIS16407 on each DIO1 edge and hands every
+  sample to the bridge through a bounded pipe. The fake runs free on the chip's own clock (at
+  each SPI frame it works out from ``time.monotonic_ns`` which 819.2 Hz sample is in its
+  registers; DIO1 is a kernel timer on the same schedule), so the samples lost are counted by the
+  fake at the register level and nothing but a late reader can lose one. The samples' physics
+  (truth and error models, ≈ 0.2 ms each in Python) are computed here before the run, as a
+  function of the sample index (the world is open loop), and handed to that process in a file.
+- The rest of the world — GPS fixes at 10 Hz, the sonar's range at 100 Hz, the fake autopilot on
+  its pty, the errors versus truth at 10 Hz — in one thread of this process, on the same clock.
+  It shares the GIL with the bridge, which can make the bridge late, but no longer lose a sample
+  (they queue in the pipe).
+- The bridge on its own event loop in the calling thread, draining the pipe whenever it is
+  readable, exactly as ``mavnav run``.
 
-The bridge runs on its own event loop in the calling thread and reads each sample on the DIO1
-edge, exactly as ``mavnav run`` reads the chip. Measured for the load tests and benchmarks: the
-loop latency (from the oldest pending edge's stamp to the callback that reads it, µs, as the
-Navigator measures it on a real chip), the bridge thread's CPU time, and the errors versus truth.
+Measured for the load tests and benchmarks: the loop latency (from each sample's data-ready edge
+stamp to the bridge having it, µs), the samples lost (the fake's count) and dropped between the
+processes (the pipe's overruns), the CPU time of the bridge's thread and of the acquisition
+process (the fake chip's SPI frames taken out: a real chip answers in hardware), and the errors
+versus truth.
 """
 
 from __future__ import annotations
 
 import sys
+import tempfile
 import threading
 from array import array
 
+from mavnav.bridge.imu_process import ImuProcess
 from mavnav.bridge.loop import EventLoop, RealWaiter
 from mavnav.bridge.rt_priority import set_normal_priority, set_rt_priority
 from mavnav.bridge.runner import Navigator
 from mavnav.config import Config
-from mavnav.drivers.clock import MonotonicClock, thread_cpu_ns, thread_cpu_us
-from mavnav.sitl.devices.timer_line import TimerLineRequest
+from mavnav.drivers.clock import MonotonicClock, thread_cpu_us
+from mavnav.sitl.imu_process import write_samples
 from mavnav.sitl.runner import ErrorLog, SimulatedVehicle, SitlOptions, sample_errors
 
 START_DELAY_NS = 20_000_000     # the chip's first sample, after the threads are up
@@ -40,23 +49,38 @@ SWITCH_INTERVAL_S = 0.00025
 
 
 class RealtimeSitl(SimulatedVehicle):
-    """The same parts as :class:`mavnav.sitl.runner.SitlRun`, on real time: a free-running IMU,
-    the rest of the world in one thread, the bridge in the calling thread."""
+    """The same parts as :class:`mavnav.sitl.runner.SitlRun`, on real time: the IMU in its
+    acquisition process, the rest of the world in one thread, the bridge in the calling thread.
 
-    def __init__(self, config: Config, options: SitlOptions, out=print) -> None:
-        super().__init__(config, options, MonotonicClock(), data_ready=TimerLineRequest())
+    ``imu_stall_ms``: the acquisition process sleeps this long before one read a second (a
+    deliberately late reader of the chip: load tests)."""
+
+    def __init__(self, config: Config, options: SitlOptions, out=print, imu_stall_ms: float = 0.0) -> None:
+        super().__init__(config, options, MonotonicClock())
         c = config
         self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
         self._imu_period_ns = round(self.world.imu.sample_period_us * 1000)
-        self.world.imu.load_samples(self._precompute_imu(self.duration_s + 1.0))
+        with tempfile.TemporaryFile() as samples:
+            write_samples(self._precompute_imu(self.duration_s + 1.0), samples)
+            args = ["--samples-fd", str(samples.fileno()), "--mounting", options.imu_mounting or c.imu.rotation,
+                    "--range", str(c.imu.gyro_range_dps), "--rotation", c.imu.rotation,
+                    "--rate", str(c.imu.sample_rate_hz), "--rt-priority", str(options.rt_priority)]
+            if imu_stall_ms > 0:
+                args += ["--stall-ms", str(imu_stall_ms)]
+            self.imu_process = ImuProcess("mavnav.sitl.imu_process", args, pass_fds=(samples.fileno(),))
+        self.imu = self.imu_process.feed
         self.errors = ErrorLog()
         self.loop = EventLoop(self.clock, RealWaiter(self.clock))
         self.navigator = Navigator(self.bridge, self.loop, self.imu, self.gps, self.sonar, c.imu.sample_rate_hz,
                                    c.mavlink.status_rate_hz, 1.0 if options.status else 0.0, out)
-        self.latency_us = self.navigator.latency_log = array("q")   # oldest pending edge → its callback
+        self.latency_us = self.navigator.latency_log = array("q")   # data-ready edge → the bridge has it
         self.bridge_cpu_us = 0
         self.wall_us = 0
+        self.imu_final: dict = {}     # the acquisition process's counters at its end
         self.rt_refused = ""          # why --rt-priority could not be set ("" if it was, or was not asked)
+
+    def _imu_driver(self):
+        return None                   # the driver runs in the acquisition process
 
     def _precompute_imu(self, seconds: float) -> list:
         """(gyro, accel, mag, pressure) of every IMU sample of the run, by index, computed before it
@@ -78,26 +102,28 @@ class RealtimeSitl(SimulatedVehicle):
         w.every(100_000, lambda: sample_errors(self.bridge.ekf, self.world, self.errors), start_us, priority=8)
 
     def _run_world(self, until_us: int) -> None:
-        """The world's thread. With ``rt_priority`` it runs one below the bridge, still above every
+        """The world's thread. With ``rt_priority`` it runs below the bridge, still above every
         normal process: it shares the GIL with the bridge, and a holder preempted by another
         process would keep the bridge waiting for a whole time slice (priority inversion)."""
         if self.options.rt_priority:
-            set_rt_priority(max(1, self.options.rt_priority - 1))
+            set_rt_priority(max(1, self.options.rt_priority - 2))
         self.world_loop.run(until_us=until_us)
 
     def run(self) -> dict[str, tuple[float, float]]:
         start_ns = self.clock.now_ns() + START_DELAY_NS
         self.world.restart_time(start_ns // 1000)          # scenario time 0: the chip's first sample
-        self.world.imu.run_free(start_ns, self.clock.now_ns)
-        self.world.imu.count_cpu(thread_cpu_ns)             # the fake chip's frames: not the bridge's cost
         self._start_world(start_ns // 1000)
         start = self.clock.now_us()
         end = start_ns // 1000 + round(self.duration_s * 1e6)
         world = threading.Thread(target=self._run_world, args=(end + 50_000,), name="sitl-world", daemon=True)
         switch = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
+        self.imu_process.go(start_ns=start_ns)
         world.start()
-        self.rt_refused = set_rt_priority(self.options.rt_priority)
+        # the acquisition process runs at the asked priority, the bridge one below it (as ArduPilot's
+        # IMU threads run above its main loop), the world's thread below the bridge
+        self.rt_refused = self.imu_process.rt_refused or (
+            set_rt_priority(max(1, self.options.rt_priority - 1)) if self.options.rt_priority else "")
         cpu0 = thread_cpu_us()
         try:
             self.loop.run(until_us=end)
@@ -107,24 +133,35 @@ class RealtimeSitl(SimulatedVehicle):
             if self.options.rt_priority:
                 set_normal_priority()
             sys.setswitchinterval(switch)
-            # a sample is lost once the next one overwrote it: judge the last ones two periods back
-            self.world.imu.catch_up(self.clock.now_ns() - 2 * self._imu_period_ns)
+            self.imu_final = self.imu_process.stop()
             self.world_loop.stop()
             world.join(5.0)
         return self.errors.table()
 
+    def close(self) -> None:
+        self.imu_process.stop()
+        super().close()
+
 
 def timing_summary(sim: RealtimeSitl) -> str:
-    """One line: samples lost by the fake's count, loop latency, the bridge thread's CPU share."""
+    """One line: samples lost by the fake's count, loop latency, the bridge's CPU share."""
     lat = sorted(sim.latency_us) or [0]
     p99 = lat[min(len(lat) - 1, round(0.99 * (len(lat) - 1)))]
-    fake = sim.world.imu
-    return (f"IMU: {fake.latched} latched, {fake.unread} lost (by the fake's count); loop latency p99 "
-            f"{p99 / 1000:.2f} ms, worst {lat[-1] / 1000:.2f} ms; bridge thread "
-            f"{bridge_cpu_pct(sim):.1f} % of one core (the fake SPI chip's "
-            f"{100 * fake.cpu_ns / 1000 / max(1, sim.wall_us):.1f} % taken out)")
+    f = sim.imu_final
+    return (f"IMU: {f.get('latched', 0)} latched, {f.get('unread', 0)} lost (by the fake's count), "
+            f"{f.get('overruns', 0)} dropped in the hand-over; loop latency p99 {p99 / 1000:.2f} ms, worst "
+            f"{lat[-1] / 1000:.2f} ms; bridge {bridge_cpu_pct(sim):.1f} % of one core (its thread "
+            f"{100 * sim.bridge_cpu_us / max(1, sim.wall_us):.1f} % + the acquisition process "
+            f"{acquisition_cpu_pct(sim):.1f} %, the fake SPI chip's frames taken out)")
+
+
+def acquisition_cpu_pct(sim: RealtimeSitl) -> float:
+    """The acquisition process's loop CPU share of one core, the fake chip's frames taken out."""
+    f = sim.imu_final
+    return 100.0 * (f.get("loop_cpu_ns", 0) - f.get("fake_cpu_ns", 0)) / 1000 / max(1, sim.wall_us)
 
 
 def bridge_cpu_pct(sim: RealtimeSitl) -> float:
-    """The bridge thread's CPU share of one core, the fake SPI chip's frames (run in it) taken out."""
-    return 100.0 * (sim.bridge_cpu_us - sim.world.imu.cpu_ns / 1000) / max(1, sim.wall_us)
+    """The bridge's CPU share of one core: its loop thread plus the acquisition process (the fake
+    SPI chip's frames taken out; the rest of the simulator excluded)."""
+    return 100.0 * sim.bridge_cpu_us / max(1, sim.wall_us) + acquisition_cpu_pct(sim)

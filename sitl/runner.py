@@ -152,13 +152,19 @@ class SimulatedVehicle:
         if data_ready is not None:
             self.world.imu.data_ready = data_ready
             self.data_ready = GpioDataReady(data_ready)
-        self.imu = Adis16407(self.world.imu, self.clock, c.imu.gyro_range_dps, c.imu.rotation, self.data_ready)
-        self.imu.start()                         # PROD_ID, reset (300 ms: stepped, or slept in --realtime), config
+        self.imu = self._imu_driver()
         self.gps_link = FakeSerialLink(self.world.gps)
         self.gps = Ls20031(self.gps_link, self.clock, c.gps.baud, c.gps.boot_bauds, c.gps.rate_hz,
                            c.gps.sentences == "GGA+RMC", c.gps.latency_ms, c.gps.ack_timeout_s, c.gps.ack_retries)
         self.sonar = Mb1242(self.world.sonar, self.clock, c.sonar.address, c.sonar.ranging_time_ms,
                             c.sonar.min_range_m, c.sonar.max_range_m)
+
+    def _imu_driver(self):
+        """The real driver on the fake chip, started (PROD_ID, reset: 300 ms of the stepped clock, config)."""
+        c = self.config.imu
+        imu = Adis16407(self.world.imu, self.clock, c.gyro_range_dps, c.rotation, self.data_ready)
+        imu.start()
+        return imu
 
     @property
     def duration_s(self) -> float:

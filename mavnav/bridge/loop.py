@@ -74,6 +74,11 @@ class EventLoop:
         self.waiter.selector.register(fileobj, selectors.EVENT_READ, callback)
         self._fd_priority[callback] = priority
 
+    def unwatch(self, fileobj) -> None:
+        """Stop watching ``fileobj`` (it has closed)."""
+        key = self.waiter.selector.unregister(fileobj)
+        self._fd_priority.pop(key.data, None)
+
     def after_wake(self, callback: Callable[[], None]) -> None:
         """Call ``callback`` at the end of every wake-up, after its fd callbacks and timers (to
         send what they queued in one write per link)."""

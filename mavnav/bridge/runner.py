@@ -26,6 +26,7 @@ from mavnav.bridge.loop import EventLoop
 
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000
+FEED_TIMEOUT_US = 100_000        # no sample from the acquisition process for this long: say so (once)
 DATA_READY_TIMEOUT_US = 10_000   # no edge for this long: poll the IMU (a broken line must not stop the filter)
 
 
@@ -42,7 +43,12 @@ class Navigator:
         self.max_loop_latency_us = 0
         self.latency_log = None            # an array('q') to keep every edge's loop latency (benchmarks)
         self._last_edge_us = t0
-        if self.data_ready is not None:
+        self._feed_bus_faults = 0
+        self._feed_silent = False
+        if hasattr(imu, "read_samples"):      # an acquisition process's feed: every sample, queued
+            loop.watch(imu, self.on_feed, priority=1)
+            loop.every(FEED_TIMEOUT_US, self._feed_watchdog, t0 + FEED_TIMEOUT_US, priority=2)
+        elif self.data_ready is not None:
             loop.watch(self.data_ready, self.on_data_ready, priority=1)   # each sample when the chip says so, first
             loop.every(DATA_READY_TIMEOUT_US, self._data_ready_watchdog, t0 + DATA_READY_TIMEOUT_US, priority=2)
         else:
@@ -79,6 +85,38 @@ class Navigator:
             self.latency_log.append(latency)
         self.on_imu_tick()
 
+    def on_feed(self) -> None:
+        """The acquisition process queued samples (several after a late wake-up: none lost, all
+        processed in order, each as its own tick)."""
+        feed = self.imu
+        now = self.loop.clock.now_us()
+        samples = feed.read_samples()
+        if samples:
+            self._last_edge_us, self._feed_silent = now, False
+        for sample, edge_us in samples:
+            latency = now - edge_us             # data-ready edge → the bridge has the sample
+            self.max_loop_latency_us = max(self.max_loop_latency_us, latency)
+            if self.latency_log is not None:
+                self.latency_log.append(latency)
+            if sample.alarm:
+                self.bridge.notify(mavlink2.MAV_SEVERITY_WARNING, f"IMU alarm DIAG_STAT={sample.diag_stat:#06x}")
+            self.bridge.on_imu(sample)
+            self._after_sample()
+        if feed.stats.bus_faults != self._feed_bus_faults:
+            self._feed_bus_faults = feed.stats.bus_faults
+            self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no response on SPI (all 0xFFFF/0x0000)")
+        if feed.closed:
+            self.loop.unwatch(feed)
+            self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: the acquisition process has exited")
+
+    def _feed_watchdog(self) -> None:
+        """The acquisition process reads the chip (and falls back to polling it) on its own; here
+        only its silence is reported, once per silence."""
+        if self.loop.clock.now_us() - self._last_edge_us >= FEED_TIMEOUT_US and not self._feed_silent:
+            self._feed_silent = True
+            self.data_ready_timeouts += 1
+            self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no samples from the acquisition process")
+
     def _data_ready_watchdog(self) -> None:
         if self.loop.clock.now_us() - self._last_edge_us >= DATA_READY_TIMEOUT_US:
             self.data_ready_timeouts += 1
@@ -86,6 +124,11 @@ class Navigator:
 
     def on_imu_tick(self) -> None:
         self.read_imu()
+        self._after_sample()
+
+    def _after_sample(self) -> None:
+        """What rides on each IMU sample: GPS/sonar polls and the paced output every POLL_EVERY,
+        the bridge's timers at the status rate."""
         self._count += 1
         if self._count % POLL_EVERY == 0:
             self.bridge.pace()

@@ -8,6 +8,7 @@ always the first one.
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 
@@ -33,8 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--autopilot", metavar="URL", help="autopilot link instead of mavlink.autopilot")
     parser.add_argument("--gcs", metavar="URL", help="ground-station link instead of mavlink.gcs ('' for none)")
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                        help="run the loop under SCHED_FIFO at priority N (1-99; needs root or CAP_SYS_NICE), so "
-                             "other processes cannot make it miss IMU samples")
+                        help="run the IMU's acquisition process under SCHED_FIFO at priority N (1-99; needs root "
+                             "or CAP_SYS_NICE) and the loop at N-1, so other processes cannot make it miss samples")
+    parser.add_argument("--imu-inline", action="store_true",
+                        help="read the IMU in the bridge's loop instead of its own acquisition process (a loop "
+                             "more than 1.22 ms late then loses samples: the ADIS16407 has no FIFO)")
 
 
 def link_urls(config, args: argparse.Namespace) -> list[str]:
@@ -44,19 +48,34 @@ def link_urls(config, args: argparse.Namespace) -> list[str]:
     return [u for u in (autopilot, gcs) if u]
 
 
-def open_drivers(config, clock):
-    from mavnav.drivers.linux import LinuxI2c, LinuxSpi, open_data_ready, serial_opener
+def open_imu(config, clock, inline: bool, rt_priority: int = 0):
+    """The IMU: its acquisition process's feed (:mod:`mavnav.bridge.imu_acquisition`, the same driver
+    on the same devices, in a process of its own), or with ``inline`` the driver itself. Returns
+    (imu, process or None)."""
+    from mavnav.drivers.linux import LinuxSpi, open_data_ready
 
+    if not inline:
+        from mavnav.bridge.imu_process import ImuProcess, real_imu_args
+
+        process = ImuProcess("mavnav.bridge.imu_acquisition", real_imu_args(config.imu, rt_priority))
+        return process.feed, process
     drdy = open_data_ready(config.imu.data_ready_gpio) if config.imu.data_ready_gpio else None
     imu = Adis16407(LinuxSpi(config.imu.spi_device, config.imu.spi_speed_hz), clock, config.imu.gyro_range_dps,
                     config.imu.rotation, drdy)
     imu.start()
+    return imu, None
+
+
+def open_drivers(config, clock):
+    """GPS and sonar (the IMU: :func:`open_imu`)."""
+    from mavnav.drivers.linux import LinuxI2c, serial_opener
+
     g = config.gps
     gps = Ls20031(serial_opener(g.device), clock, g.baud, g.boot_bauds, g.rate_hz, g.sentences == "GGA+RMC",
                   g.latency_ms, g.ack_timeout_s, g.ack_retries)
     s = config.sonar
     sonar = Mb1242(LinuxI2c(s.i2c_device), clock, s.address, s.ranging_time_ms, s.min_range_m, s.max_range_m)
-    return imu, gps, sonar
+    return gps, sonar
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,9 +87,16 @@ def run(args: argparse.Namespace) -> int:
         urls = link_urls(config, args)
         links = [open_link(u) for u in urls]
         bridge = build_bridge(config, clock, links, wmm_declination(), params_path(config))
-        imu, gps, sonar = open_drivers(config, clock)
+        imu, imu_process = open_imu(config, clock, args.imu_inline, args.rt_priority)
     except (ConfigError, LinkError, SigningError, ImuError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 1
+    try:
+        gps, sonar = open_drivers(config, clock)
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        if imu_process is not None:
+            imu_process.stop()
         return 1
     loop = EventLoop(clock, RealWaiter(clock))
     Navigator(bridge, loop, imu, gps, sonar, config.imu.sample_rate_hz, config.mavlink.status_rate_hz,
@@ -83,11 +109,22 @@ def run(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: loop.stop())
     print(f"mavnav: running, links {', '.join(urls)}", flush=True)
-    refused = set_rt_priority(args.rt_priority)
+    refused = imu_process.rt_refused if imu_process is not None else ""
+    if args.rt_priority:          # the IMU's reader above the loop, as ArduPilot's IMU threads above its main loop
+        loop_priority = max(1, args.rt_priority - 1) if imu_process is not None else args.rt_priority
+        refused = refused or set_rt_priority(loop_priority)
     if refused:
         print(f"warning: --rt-priority {args.rt_priority}: {refused}; running under the normal scheduler",
               file=sys.stderr)
-    loop.run()
+    gc.collect()
+    gc.freeze()                   # the setup's objects (config, numpy, pymavlink tables) are never scanned again
+    if imu_process is not None:
+        imu_process.go()
+    try:
+        loop.run()
+    finally:
+        if imu_process is not None:
+            imu_process.stop()
     if recorder is not None:
         recorder.close()
     gps.close()

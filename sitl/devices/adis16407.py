@@ -55,6 +55,7 @@ class FakeAdis16407:
         self.latched = 0
         self.last_latch_us = 0
         self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
+        self.lost_at: list[tuple[int, int]] = []   # run_free: (sample index, samples lost before it), the first 100
         self.cpu_ns = 0                  # count_cpu: CPU time spent in this fake's frames, ns
         self._free = None                # run_free: (start ns, period ns, now_ns)
         self._k = -1                     # run_free: index of the sample in the output registers
@@ -157,6 +158,11 @@ class FakeAdis16407:
         if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:
             self.data_ready.arm(start_ns, period_ns)
 
+    @property
+    def running_free(self) -> bool:
+        """Latching on its own clock (:meth:`run_free`), not on :meth:`latch`."""
+        return self._free is not None
+
     def count_cpu(self, thread_ns) -> None:
         """Book the CPU time of every SPI frame in :attr:`cpu_ns` (``thread_ns``: the calling
         thread's CPU clock, ns), so a benchmark can take this fake's cost out of the bridge thread's:
@@ -181,7 +187,10 @@ class FakeAdis16407:
             return
         k = (t - start_ns) // period_ns
         if self._k >= 0:
-            self.unread += k - self._k - 1 + (1 if self._regs[chip.XGYRO_OUT] & chip.ND_BIT else 0)
+            lost = k - self._k - 1 + (1 if self._regs[chip.XGYRO_OUT] & chip.ND_BIT else 0)
+            if lost and len(self.lost_at) < 100:
+                self.lost_at.append((k, lost))
+            self.unread += lost
         self.latched += k - self._k
         self._k = k
         self._next_latch_ns = start_ns + (k + 1) * period_ns

@@ -28,7 +28,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.config import load_config
-from mavnav.sitl.realtime import RealtimeSitl, bridge_cpu_pct
+from mavnav.sitl.realtime import RealtimeSitl, acquisition_cpu_pct, bridge_cpu_pct
 from mavnav.sitl.runner import SitlOptions
 from tests.mavnav.bridge.harness import config_copy, free_udp_port
 
@@ -101,9 +101,10 @@ def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
 
 
 def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None,
-                  rt_priority: int = 0) -> dict:
+                  rt_priority: int = 0, imu_stall_ms: float = 0.0) -> dict:
     """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy);
-    ``rt_priority``: the bridge's loop thread under SCHED_FIFO (``--rt-priority``)."""
+    ``rt_priority``: the acquisition process and the bridge's loop thread under SCHED_FIFO
+    (``--rt-priority``); ``imu_stall_ms``: the acquisition process stalls that long once a second."""
     if case not in CASES:
         raise ValueError(f"unknown case {case!r}: expected one of {CASES}")
     receiver = server = None
@@ -120,7 +121,7 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         gcs = f"udpout:127.0.0.1:{receiver.port}"
     config = load_config(config_copy(tmp, replace))
     sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False,
-                                                  rt_priority=rt_priority))
+                                           rt_priority=rt_priority), imu_stall_ms=imu_stall_ms)
     if case == "autopilot-not-drained":
         sim.autopilot.pump = lambda: None         # its timer is set up when the run starts: it never reads
     if stall_ms > 0:
@@ -148,10 +149,11 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
     else:
         odometry = rate_hz([t / 1e6 for t, m in sim.autopilot.received if m.get_type() == "ODOMETRY"])
     lat = np.frombuffer(sim.latency_us, dtype=np.int64) if len(sim.latency_us) else np.zeros(1, dtype=np.int64)
-    fake = sim.world.imu
-    return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_latched": fake.latched,
-            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu,
-            "edge_overflows": fake.data_ready.overflows,
+    f = sim.imu_final
+    return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_stall_ms": imu_stall_ms,
+            "imu_latched": f.get("latched", 0), "imu_lost": f.get("unread", -1), "imu_dropped": f.get("overruns", -1),
+            "imu_read": sim.bridge.pipeline.stats.imu, "edge_overflows": f.get("edge_overflows", 0),
+            "acquisition_cpu_pct": acquisition_cpu_pct(sim),
             "world_overruns": sim.world_loop.overruns, "latency_p50_us": float(np.percentile(lat, 50)),
             "latency_p99_us": float(np.percentile(lat, 99)), "latency_max_us": int(lat.max()),
             "odometry_hz": odometry, "bridge_cpu_pct": bridge_cpu_pct(sim),
@@ -167,6 +169,8 @@ def failures(r: dict) -> list[str]:
     out = []
     if r["imu_lost"] > LIMITS["imu_lost"]:
         out.append(f"{r['imu_lost']} IMU samples lost")
+    if r["imu_dropped"] > LIMITS["imu_lost"]:
+        out.append(f"{r['imu_dropped']} IMU samples dropped in the hand-over")
     if r["odometry_hz"] < LIMITS["odometry_hz"]:
         out.append(f"ODOMETRY {r['odometry_hz']:.1f} Hz")
     if r["latency_p99_us"] > LIMITS["latency_p99_us"]:

@@ -1,8 +1,9 @@
 """Wall-clock load on `mavnav sitl --realtime`.
 
 In `make test`: a short quiet run (the mode works, ODOMETRY arrives at its rate on the wall clock)
-and the proof that the limits catch a stalled loop (30 ms in every link read) — both robust on a
-loaded machine. The limits themselves (0 samples lost, ODOMETRY ≥ 29 Hz, loop latency p99 ≤ 2 ms)
+and the proof that the limits catch a stall — of the bridge's loop (30 ms in every link read: the
+latency limit) and of the IMU's acquisition process (30 ms once a second: samples lost) — all
+robust on a loaded machine. The limits themselves (0 samples lost, ODOMETRY ≥ 29 Hz, loop latency p99 ≤ 2 ms)
 under each load are `make soak` tests: they need the cores the bridge would have on a vehicle
 (figures and the machine's load in benchmarks/RELIABILITY.md, from benchmarks/realtime_load.py).
 """
@@ -11,7 +12,6 @@ import math
 
 import pytest
 
-from mavnav.sitl.devices.timer_line import EVENT_BUFFER
 from tests.reliability.realtime_load import CASES, LIMITS, failures, realtime_load
 
 
@@ -23,16 +23,26 @@ def test_realtime_sitl_runs_on_the_wall_clock(tmp_path):
     assert 0.0 < r["bridge_cpu_pct"] < 100.0
 
 
-def test_a_30_ms_stall_in_every_link_read_breaks_the_limits(tmp_path):
-    """What the stepped clock could never show: the same bridge, stalling 30 ms per link read."""
+def test_a_30_ms_stall_in_every_link_read_breaks_the_latency_limit(tmp_path):
+    """What the stepped clock could never show: the same bridge, stalling 30 ms per link read. The
+    IMU's acquisition process goes on reading the chip (nothing is lost: its samples queue in the
+    feed), but they reach the filter up to 30 ms late: the loop-latency limit catches it."""
     r = realtime_load(tmp_path, "quiet", 4.0, stall_ms=30.0)
     broken = failures(r)
-    # every link read (HEARTBEAT at least once a second) holds the loop 30 ms: ~25 samples each
-    assert any("lost" in f for f in broken) and r["imu_lost"] > 100
-    # the stall shows in the worst loop latency, as far as the line can tell: like the kernel's gpiod
-    # event buffer the fake keeps the newest 16 edges, so a 30 ms stall reads as ≈ 15 periods (18 ms)
-    # late; whether it also reaches the p99 depends on how many link reads there are
-    assert r["latency_max_us"] > (EVENT_BUFFER - 2) * 1220 and r["latency_max_us"] > 5 * LIMITS["latency_p99_us"]
+    # every link read (the fake autopilot's traffic, HEARTBEAT at least once a second) holds the loop
+    # 30 ms: the samples that arrive meanwhile (≈ 25 each time) wait for it
+    assert any("latency" in f for f in broken) and r["latency_p99_us"] > 5 * LIMITS["latency_p99_us"]
+    assert r["latency_max_us"] > 25_000
+    assert r["imu_dropped"] == 0                # 30 ms is well inside the feed's bound (≈ 0.5 s)
+
+
+def test_a_30_ms_stall_of_the_acquisition_process_loses_samples_by_the_fakes_count(tmp_path):
+    """The reader of the chip itself late once a second: the ADIS16407 has no FIFO, so ≈ 24
+    samples are overwritten unread each time, counted by the fake at the register level."""
+    r = realtime_load(tmp_path, "quiet", 4.0, imu_stall_ms=30.0)
+    assert any("lost" in f for f in failures(r)) and r["imu_lost"] >= 3 * 20
+    # the samples the filter got are the ones the fake says were read
+    assert r["imu_read"] <= r["imu_latched"] - r["imu_lost"]
 
 
 @pytest.mark.soak

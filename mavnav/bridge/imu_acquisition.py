@@ -1,0 +1,181 @@
+"""The IMU acquisition process: the one thing that must answer the ADIS16407 every 1.22 ms.
+
+``python -m mavnav.bridge.imu_acquisition --feed-fd N --spi /dev/spidev1.0 [--gpio CHIP:LINE] ...``
+
+The ADIS16407 has no FIFO: a sample not read before the next one latches is gone. ArduPilot reads
+its IMUs in a dedicated high-priority thread for this reason; in CPython a thread is not enough
+(the filter, the links and the garbage collector of the same interpreter hold the GIL for
+milliseconds), so the real driver (:class:`mavnav.drivers.adis16407.Adis16407` on spidev, its DIO1
+line through gpiod) runs here, in a small process of its own that does nothing else: wait for the
+data-ready edge (or, with no line, the sample period), read the chip, hand the sample to the
+bridge through the bounded pipe of :mod:`mavnav.bridge.imu_feed`. It runs with the garbage
+collector frozen and off (it makes no reference cycles: every object it allocates is freed by
+reference counting) and, with ``--rt-priority``, under SCHED_FIFO.
+
+Protocol with the parent (:mod:`mavnav.bridge.imu_process`): one JSON line on stdout when the
+chip is configured (``{"ready": ...}``, or ``{"error": ...}`` and exit 1); one JSON line from the
+parent on stdin when its loop is about to watch the feed (so nothing queues before it), then
+samples on the feed; on SIGTERM, or when the bridge's end of the feed is closed, one JSON line with its
+counters (its own CPU time included) and exit 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import select
+import signal
+import sys
+import time
+from collections.abc import Callable
+
+from mavnav.bridge.imu_feed import FeedWriter
+from mavnav.bridge.rt_priority import set_rt_priority
+
+DATA_READY_TIMEOUT_MS = 10      # no edge for this long: read anyway (a broken line must not stop the filter)
+
+
+class Stop(Exception):
+    """SIGTERM: leave the loop and report."""
+
+
+def _stop(*_args) -> None:
+    raise Stop
+
+
+class Acquisition:
+    """The loop: one read per data-ready edge (or per sample period when polling), one record each.
+
+    Parameters
+    ----------
+    imu : the driver (``read()`` → ImuSample or None, ``stats``)
+    data_ready : its DIO1 line (``fileno``, ``drain``, ``first_edge_us``), or None to poll
+    clock : the monotonic clock the driver stamps with, µs
+    writer : the feed's write end
+    rate_hz : the chip's sample rate (polling period)
+    """
+
+    def __init__(self, imu, data_ready, clock, writer: FeedWriter, rate_hz: float) -> None:
+        self.imu, self.data_ready, self.clock, self.writer = imu, data_ready, clock, writer
+        self.period_us = 1e6 / rate_hz
+        self.data_ready_timeouts = 0
+        self.reads = 0
+        self._bus_faults = 0
+
+    def run(self) -> None:
+        """Until SIGTERM (:class:`Stop`) or the bridge's end closes (BrokenPipeError)."""
+        try:
+            if self.data_ready is not None:
+                self._on_edges()
+            else:
+                self._polled()
+        except (Stop, BrokenPipeError):
+            return
+
+    def _on_edges(self) -> None:
+        poller = select.poll()
+        poller.register(self.data_ready.fileno(), select.POLLIN)
+        line = self.data_ready
+        while True:
+            if poller.poll(DATA_READY_TIMEOUT_MS):
+                line.drain()
+                edge_us = line.first_edge_us
+            else:
+                self.data_ready_timeouts += 1
+                edge_us = self.clock.now_us()
+            self._read(edge_us)
+
+    def _polled(self) -> None:
+        due = float(self.clock.now_us())
+        while True:
+            self.clock.sleep_until_us(round(due))
+            self._read(round(due))
+            due += self.period_us
+            late = self.clock.now_us() - due
+            if late > self.period_us:                 # a whole period behind: skip, do not burst
+                due += self.period_us * (late // self.period_us)
+
+    def _read(self, edge_us: int) -> None:
+        sample = self.imu.read()
+        self.reads += 1
+        stats = self.imu.stats
+        if sample is not None:
+            self.writer.put(sample, edge_us, stats)
+        elif stats.bus_faults != self._bus_faults:    # the bridge reports a chip gone silent
+            self._bus_faults = stats.bus_faults
+            self.writer.put(None, edge_us, stats)
+
+    def counters(self) -> dict:
+        s = self.imu.stats
+        return {"written": self.writer.written, "overruns": self.writer.overruns, "reads": self.reads,
+                "data_ready_timeouts": self.data_ready_timeouts, "delivered": s.delivered, "repeated": s.repeated,
+                "lost": s.lost, "bus_faults": s.bus_faults, "cpu_ns": time.process_time_ns()}
+
+
+def serve(acquisition: Acquisition, rt_priority: int, ready: dict, on_go: Callable[[dict], None] = lambda go: None,
+          extra: Callable[[], dict] = dict, out=sys.stdout, inp=sys.stdin) -> int:
+    """Report ready, wait for the bridge's go line (a JSON object, given to ``on_go``: the bridge is
+    about to watch the feed), run the loop (GC frozen and off, optionally SCHED_FIFO), report the
+    counters. End of input instead of a go line: the bridge has gone, exit."""
+    signal.signal(signal.SIGTERM, _stop)
+    refused = set_rt_priority(rt_priority)
+    gc.collect()
+    gc.freeze()                 # what setup allocated is never scanned again
+    print(json.dumps({"ready": True, "rt_refused": refused, **ready}), file=out, flush=True)
+    try:
+        go = inp.readline()
+    except Stop:
+        return 0
+    if not go.strip():
+        return 0
+    on_go(json.loads(go))
+    gc.disable()                # the loop makes no cycles: reference counting frees all of it
+    cpu0 = time.process_time_ns()
+    acquisition.run()
+    counters = acquisition.counters()
+    counters["loop_cpu_ns"] = counters["cpu_ns"] - cpu0
+    print(json.dumps({**counters, **extra()}), file=out, flush=True)
+    return 0
+
+
+def fail(message: str, kind: str, errno: int | None = None, out=sys.stdout) -> int:
+    """Report why the chip could not be set up (``kind``: "device" or "imu") and exit 1."""
+    print(json.dumps({"error": message, "kind": kind, "errno": errno}), file=out, flush=True)
+    return 1
+
+
+def arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options shared by this process and the SITL's (:mod:`mavnav.sitl.imu_process`)."""
+    parser.add_argument("--feed-fd", type=int, required=True, help="write end of the feed pipe (inherited)")
+    parser.add_argument("--range", type=int, default=300, help="gyro range, deg/s")
+    parser.add_argument("--rotation", default="NONE")
+    parser.add_argument("--rate", type=float, default=819.2, help="sample rate, Hz")
+    parser.add_argument("--rt-priority", type=int, default=0)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from mavnav.drivers.adis16407 import Adis16407, ImuError
+    from mavnav.drivers.clock import MonotonicClock
+    from mavnav.drivers.linux import DeviceError, LinuxSpi, open_data_ready
+
+    parser = arguments(argparse.ArgumentParser(description=__doc__.splitlines()[0]))
+    parser.add_argument("--spi", required=True)
+    parser.add_argument("--spi-speed", type=int, default=1_000_000)
+    parser.add_argument("--gpio", default="", help="DIO1 data-ready line, /dev/gpiochipN:LINE ('': poll)")
+    args = parser.parse_args(argv)
+    clock = MonotonicClock()
+    try:
+        line = open_data_ready(args.gpio) if args.gpio else None
+        imu = Adis16407(LinuxSpi(args.spi, args.spi_speed), clock, args.range, args.rotation, line)
+        imu.start()
+    except DeviceError as exc:
+        return fail(exc.strerror or str(exc), "device", exc.errno)
+    except ImuError as exc:
+        return fail(str(exc), "imu")
+    return serve(Acquisition(imu, line, clock, FeedWriter(args.feed_fd), args.rate), args.rt_priority, {})
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""The IMU acquisition process's hand-over to the bridge: one bounded pipe of fixed-size records.
+
+Why a pipe: the ADIS16407 has no FIFO, so whoever reads it must be back within one sample period
+(1.22 ms at 819.2 Hz) every time; the bridge's loop cannot promise that (filter updates, link
+floods, garbage collection, another thread holding the GIL). The acquisition process
+(:mod:`mavnav.bridge.imu_acquisition`) reads the chip and writes one record per sample here; the
+bridge drains whatever is queued each time the pipe turns readable. The kernel orders the bytes
+(no memory barriers to get right on an ARM board), a record (≤ ``PIPE_BUF``) is written whole or
+not at all, and the pipe's capacity is the ring's bound: when it is full the writer drops the
+record and counts an *overrun* — it never waits, so a stalled bridge cannot stall the chip's
+reader. Every record carries a sequence number and the writer's counters, so the reader knows
+how many were dropped even if the record that would have said so was the one dropped.
+
+A record: sequence number, kind (sample, or counters only), the decoded :class:`ImuSample`, the
+data-ready edge's stamp (CLOCK_MONOTONIC µs: the bridge's loop latency is measured from it) and
+the driver's counters (:class:`mavnav.drivers.adis16407.ImuStats`) plus the overruns.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import struct
+from dataclasses import dataclass
+
+from mavnav.drivers.samples import ImuSample
+
+# seq, kind, flags (bit 0 alarm, bit 1 saturated), diag_stat, t_us, edge_us, 12 values, 7 counters
+RECORD = struct.Struct("<IBBHqq12d7I")
+KIND_SAMPLE, KIND_COUNTERS = 1, 2
+F_SETPIPE_SZ = 1031                 # fcntl.F_SETPIPE_SZ (Python ≥ 3.10 on Linux; named here for 3.10 builds)
+PIPE_BYTES = 64 * 1024              # the ring's bound: ≈ 440 records, 0.54 s at 819.2 Hz
+U32 = 0xFFFF_FFFF
+
+
+@dataclass
+class FeedStats:
+    """The acquisition side's counters as last reported, and the reader's own.
+
+    ``delivered``, ``repeated``, ``lost`` (the driver's count from the read intervals),
+    ``bus_faults``, ``saturated``, ``alarms``: :class:`mavnav.drivers.adis16407.ImuStats`;
+    ``overruns``: records dropped because the pipe was full (the bridge was too slow to drain it);
+    ``gaps``: records the reader found missing by sequence number (equal to ``overruns`` once a
+    later record has arrived)."""
+
+    delivered: int = 0
+    repeated: int = 0
+    lost: int = 0
+    bus_faults: int = 0
+    saturated: int = 0
+    alarms: int = 0
+    overruns: int = 0
+    gaps: int = 0
+    received: int = 0
+
+
+def make_pipe(capacity_bytes: int = PIPE_BYTES) -> tuple[int, int]:
+    """(read fd, write fd) of a pipe of ``capacity_bytes`` (rounded up to pages by the kernel), both
+    non-blocking; the write end is to be inherited by the acquisition process."""
+    r, w = os.pipe()
+    try:
+        fcntl.fcntl(w, F_SETPIPE_SZ, capacity_bytes)
+    except OSError:
+        pass                        # an older kernel: its default (64 KiB) is the bound
+    os.set_blocking(r, False)
+    os.set_blocking(w, False)
+    return r, w
+
+
+class FeedWriter:
+    """The acquisition process's end: :meth:`put` never blocks; a full pipe is an overrun."""
+
+    def __init__(self, fd: int) -> None:
+        self._fd = fd
+        os.set_blocking(fd, False)
+        self._seq = 0
+        self.overruns = 0
+        self.written = 0
+
+    def put(self, sample: ImuSample | None, edge_us: int, stats) -> bool:
+        """Queue ``sample`` (None: only the counters, e.g. after a bus fault). False if dropped.
+
+        Raises BrokenPipeError when the bridge has gone (its end closed): the caller stops."""
+        self._seq = (self._seq + 1) & U32
+        counters = (stats.delivered & U32, stats.repeated & U32, stats.lost & U32, stats.bus_faults & U32,
+                    stats.saturated & U32, stats.alarms & U32, self.overruns & U32)
+        if sample is None:
+            record = RECORD.pack(self._seq, KIND_COUNTERS, 0, 0, 0, edge_us, *(0.0,) * 12, *counters)
+        else:
+            flags = (1 if sample.alarm else 0) | (2 if sample.saturated else 0)
+            record = RECORD.pack(self._seq, KIND_SAMPLE, flags, sample.diag_stat, sample.t_us, edge_us,
+                                 *sample.gyro_rad_s, *sample.accel_m_s2, *sample.mag_gauss, sample.pressure_pa,
+                                 sample.temperature_c, sample.supply_v, *counters)
+        try:
+            os.write(self._fd, record)          # ≤ PIPE_BUF: all of it or nothing
+        except BlockingIOError:
+            self.overruns += 1
+            return False
+        self.written += 1
+        return True
+
+    def close(self) -> None:
+        os.close(self._fd)
+
+
+class ImuFeed:
+    """The bridge's end: readable (``fileno``) when records are queued; :meth:`read_samples`
+    drains them. ``stats`` mirrors the acquisition side's counters; ``closed`` once the writer
+    has gone (the acquisition process exited)."""
+
+    def __init__(self, fd: int) -> None:
+        self._fd = fd
+        self._rest = b""
+        self._last_seq: int | None = None
+        self.stats = FeedStats()
+        self.closed = False
+        self.data_ready = None          # the bridge watches this feed, not a data-ready line
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def read_samples(self) -> list[tuple[ImuSample, int]]:
+        """Every queued sample with its data-ready edge stamp (µs), oldest first (never blocks)."""
+        chunks = []
+        while True:
+            try:
+                data = os.read(self._fd, RECORD.size * (PIPE_BYTES // RECORD.size))
+            except BlockingIOError:
+                break
+            if not data:
+                self.closed = True
+                break
+            chunks.append(data)
+        if not chunks:
+            return []
+        data = self._rest + b"".join(chunks)
+        whole = len(data) - len(data) % RECORD.size
+        self._rest = data[whole:]
+        out = []
+        s = self.stats
+        for fields in RECORD.iter_unpack(data[:whole]):
+            seq, kind, flags, diag, t_us, edge_us = fields[:6]
+            if self._last_seq is not None:
+                s.gaps += (seq - self._last_seq - 1) & U32
+            self._last_seq = seq
+            (s.delivered, s.repeated, s.lost, s.bus_faults, s.saturated, s.alarms, s.overruns) = fields[18:25]
+            s.received += 1
+            if kind == KIND_SAMPLE:
+                v = fields[6:18]
+                out.append((ImuSample(t_us, v[0:3], v[3:6], v[6:9], v[9], v[10], v[11], bool(flags & 1), diag,
+                                      bool(flags & 2)), edge_us))
+        return out
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
