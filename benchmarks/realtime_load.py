@@ -21,10 +21,12 @@ is appended.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,6 +67,35 @@ def reference_reader(seconds: float, rt_priority: int) -> tuple[int, int]:
     return int(reads), int(missed)
 
 
+def gc_cost() -> tuple[int, float, float]:
+    """(objects, ms, ms): a full garbage collection of a bridge process's heap after 5 s of a stepped
+    hover run, before and after ``gc.freeze()`` (what ``mavnav run`` and ``sitl --realtime`` do
+    before their loop), the best of 5 each."""
+    from mavnav.config import load_config
+    from mavnav.sitl.runner import SitlOptions, SitlRun
+    from tests.mavnav.bridge.harness import config_copy
+
+    sim = SitlRun(load_config(config_copy(Path(tempfile.mkdtemp()), None)),
+                  SitlOptions("hover", 5.0, 0.0, 3, gcs="", status=False))
+    sim.run()
+
+    def best_ms() -> float:
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            gc.collect()
+            times.append(1e3 * (time.perf_counter() - t0))
+        return min(times)
+    try:
+        objects, before = len(gc.get_objects()), best_ms()
+        gc.freeze()
+        after = best_ms()
+        gc.unfreeze()
+    finally:
+        sim.close()
+    return objects, before, after
+
+
 def runs_at(seconds: float, rt_priority: int, repeat: int) -> list[dict]:
     def one(case, **kw):
         return realtime_load(Path(tempfile.mkdtemp()), case, seconds, rt_priority=rt_priority, **kw)
@@ -100,6 +131,7 @@ def section(seconds: float, rt_priority: int, repeat: int) -> list[str]:
     for rt in schedulers:
         references.append((rt, *reference_reader(seconds, rt)))
         runs += runs_at(seconds, rt, repeat)
+    objects, gc_before, gc_after = gc_cost()
     load1 = os.getloadavg()
     top = header("x", f"python benchmarks/realtime_load.py --seconds {seconds:g} --rt-priority {rt_priority} "
                       f"--repeat {repeat}")
@@ -117,6 +149,13 @@ def section(seconds: float, rt_priority: int, repeat: int) -> list[str]:
              "bridge CPU (loop thread + acquisition process) | link drops out / frames over budget in | verdict |",
              "|---|---|---|---|---|---|---|---|---|"]
     lines += [row(r) for r in runs]
+    lines += ["", f"Garbage collection: a full collection of the bridge process's heap ({objects} objects after a "
+              f"5 s hover) takes {gc_before:.1f} ms, {gc_after:.2f} ms after `gc.freeze()`; `mavnav run` and "
+              "`sitl --realtime` freeze the setup's objects before their loop (the acquisition process also turns "
+              "its collector off). In the runs above the bridge's process made "
+              f"{min(r['gc_collections'] for r in runs)}–{max(r['gc_collections'] for r in runs)} collections, "
+              f"{max(r['gc_full'] for r in runs)} of them full at most, the longest "
+              f"{max(r['gc_pause_max_us'] for r in runs) / 1000:.1f} ms."]
     lines += ["", "The IMU is read by its own acquisition process (`mavnav/bridge/imu_acquisition.py`: the real "
               "driver, GC frozen and off, SCHED_FIFO with `--rt-priority`), on the fake ADIS16407 running free on "
               "the chip's schedule (its DIO1 a kernel timer), so a lost sample is one that process read too late, "

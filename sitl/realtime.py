@@ -27,6 +27,7 @@ versus truth.
 
 from __future__ import annotations
 
+import gc
 import sys
 import tempfile
 import threading
@@ -53,9 +54,11 @@ class RealtimeSitl(SimulatedVehicle):
     acquisition process, the rest of the world in one thread, the bridge in the calling thread.
 
     ``imu_stall_ms``: the acquisition process sleeps this long before one read a second (a
-    deliberately late reader of the chip: load tests)."""
+    deliberately late reader of the chip: load tests). ``gc_freeze``: freeze what the setup
+    allocated before the run, as ``mavnav run`` does (False: to measure what it changes)."""
 
-    def __init__(self, config: Config, options: SitlOptions, out=print, imu_stall_ms: float = 0.0) -> None:
+    def __init__(self, config: Config, options: SitlOptions, out=print, imu_stall_ms: float = 0.0,
+                 gc_freeze: bool = True) -> None:
         super().__init__(config, options, MonotonicClock())
         c = config
         self.world_loop = EventLoop(self.clock, RealWaiter(self.clock))
@@ -78,6 +81,7 @@ class RealtimeSitl(SimulatedVehicle):
         self.wall_us = 0
         self.imu_final: dict = {}     # the acquisition process's counters at its end
         self.rt_refused = ""          # why --rt-priority could not be set ("" if it was, or was not asked)
+        self._gc_freeze = gc_freeze
 
     def _imu_driver(self):
         return None                   # the driver runs in the acquisition process
@@ -124,6 +128,8 @@ class RealtimeSitl(SimulatedVehicle):
         # IMU threads run above its main loop), the world's thread below the bridge
         self.rt_refused = self.imu_process.rt_refused or (
             set_rt_priority(max(1, self.options.rt_priority - 1)) if self.options.rt_priority else "")
+        if self._gc_freeze:
+            gc.freeze()               # the setup's objects are never scanned again: shorter full collections
         cpu0 = thread_cpu_us()
         try:
             self.loop.run(until_us=end)
@@ -133,6 +139,8 @@ class RealtimeSitl(SimulatedVehicle):
             if self.options.rt_priority:
                 set_normal_priority()
             sys.setswitchinterval(switch)
+            if self._gc_freeze:
+                gc.unfreeze()
             self.imu_final = self.imu_process.stop()
             self.world_loop.stop()
             world.join(5.0)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import os
 import select
 import signal
 import sys
@@ -110,7 +111,8 @@ class Acquisition:
         s = self.imu.stats
         return {"written": self.writer.written, "overruns": self.writer.overruns, "reads": self.reads,
                 "data_ready_timeouts": self.data_ready_timeouts, "delivered": s.delivered, "repeated": s.repeated,
-                "lost": s.lost, "bus_faults": s.bus_faults, "cpu_ns": time.process_time_ns()}
+                "lost": s.lost, "bus_faults": s.bus_faults, "cpu_ns": time.process_time_ns(),
+                "user_s": os.times().user, "system_s": os.times().system}
 
 
 def serve(acquisition: Acquisition, rt_priority: int, ready: dict, on_go: Callable[[dict], None] = lambda go: None,

@@ -31,6 +31,7 @@ KIND_SAMPLE, KIND_COUNTERS = 1, 2
 F_SETPIPE_SZ = 1031                 # fcntl.F_SETPIPE_SZ (Python ≥ 3.10 on Linux; named here for 3.10 builds)
 PIPE_BYTES = 64 * 1024              # the ring's bound: ≈ 440 records, 0.54 s at 819.2 Hz
 U32 = 0xFFFF_FFFF
+READ_BYTES = RECORD.size * (PIPE_BYTES // RECORD.size)    # whole records only
 
 
 @dataclass
@@ -121,19 +122,23 @@ class ImuFeed:
 
     def read_samples(self) -> list[tuple[ImuSample, int]]:
         """Every queued sample with its data-ready edge stamp (µs), oldest first (never blocks)."""
-        chunks = []
-        while True:
+        want = READ_BYTES
+        try:
+            data = os.read(self._fd, want)      # a pipe read returns all that is queued, up to ``want``
+        except BlockingIOError:
+            return []
+        if not data:
+            self.closed = True
+            return []
+        while len(data) == want:                # more may be queued (a pipe larger than asked for)
             try:
-                data = os.read(self._fd, RECORD.size * (PIPE_BYTES // RECORD.size))
+                more = os.read(self._fd, want)
             except BlockingIOError:
                 break
-            if not data:
-                self.closed = True
+            data += more
+            if len(more) < want:
                 break
-            chunks.append(data)
-        if not chunks:
-            return []
-        data = self._rest + b"".join(chunks)
+        data = self._rest + data
         whole = len(data) - len(data) % RECORD.size
         self._rest = data[whole:]
         out = []

@@ -163,20 +163,35 @@ class FakeAdis16407:
         """Latching on its own clock (:meth:`run_free`), not on :meth:`latch`."""
         return self._free is not None
 
-    def count_cpu(self, thread_ns) -> None:
-        """Book the CPU time of every SPI frame in :attr:`cpu_ns` (``thread_ns``: the calling
-        thread's CPU clock, ns), so a benchmark can take this fake's cost out of the bridge thread's:
-        a real chip answers in hardware. The two clock reads per frame are booked here too."""
+    def count_cpu(self, clock_ns) -> None:
+        """Book the time of every SPI frame, and of every read of the DIO1 line if it is set, in
+        :attr:`cpu_ns` (``clock_ns``: a ns clock), so a benchmark can take this fake's cost out of
+        its reader's: a real chip answers in hardware, and a real line's events come from the
+        kernel. With a thread CPU clock each read is a system call, dearer than the frame it
+        times; in the acquisition process (one thread, SCHED_FIFO in the benchmarks) the
+        monotonic clock (vDSO) is used: the wall time of a 2 µs frame is its CPU time unless the
+        process is preempted inside it."""
         plain = self.transfer16
         self.cpu_ns = 0
 
         def timed(word: int) -> int:
-            t0 = thread_ns()
+            t0 = clock_ns()
             try:
                 return plain(word)
             finally:
-                self.cpu_ns += thread_ns() - t0
+                self.cpu_ns += clock_ns() - t0
         self.transfer16 = timed
+        line = self.data_ready
+        if line is not None:
+            read_events = line.read_edge_events
+
+            def timed_events():
+                t0 = clock_ns()
+                try:
+                    return read_events()
+                finally:
+                    self.cpu_ns += clock_ns() - t0
+            line.read_edge_events = timed_events
 
     def catch_up(self, at_ns: int | None = None) -> None:
         """Free-running: bring the registers to the sample latched by ``at_ns`` (default: now),

@@ -18,6 +18,7 @@ limits catch a stalled loop.
 
 from __future__ import annotations
 
+import gc
 import socket
 import subprocess
 import sys
@@ -94,6 +95,30 @@ def flood_sender(port: int, seconds: float) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
 
 
+class GcPauses:
+    """The bridge process's garbage collections while in the block: how many, how many full
+    (generation 2), the longest pause (µs, wall clock: it stops every thread of the process)."""
+
+    def __init__(self) -> None:
+        self.count = self.full = self.max_us = 0
+        self._t0 = 0
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter_ns()
+            return
+        self.count += 1
+        self.full += info["generation"] == 2
+        self.max_us = max(self.max_us, (time.perf_counter_ns() - self._t0) // 1000)
+
+    def __enter__(self) -> GcPauses:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        gc.callbacks.remove(self._callback)
+
+
 def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
     """Messages per second after the first ``skip_s`` seconds of them (the filter's start)."""
     steady = [t for t in arrivals if arrivals and t >= arrivals[0] + skip_s]
@@ -101,7 +126,7 @@ def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
 
 
 def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None,
-                  rt_priority: int = 0, imu_stall_ms: float = 0.0) -> dict:
+                  rt_priority: int = 0, imu_stall_ms: float = 0.0, gc_freeze: bool = True) -> dict:
     """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy);
     ``rt_priority``: the acquisition process and the bridge's loop thread under SCHED_FIFO
     (``--rt-priority``); ``imu_stall_ms``: the acquisition process stalls that long once a second."""
@@ -121,7 +146,8 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         gcs = f"udpout:127.0.0.1:{receiver.port}"
     config = load_config(config_copy(tmp, replace))
     sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False,
-                                           rt_priority=rt_priority), imu_stall_ms=imu_stall_ms)
+                                           rt_priority=rt_priority), imu_stall_ms=imu_stall_ms,
+                       gc_freeze=gc_freeze)
     if case == "autopilot-not-drained":
         sim.autopilot.pump = lambda: None         # its timer is set up when the run starts: it never reads
     if stall_ms > 0:
@@ -133,8 +159,10 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         sim.navigator.read_link = stalled
     sender = flood_sender(sim.links[1].local_address[1], seconds + 1.0) if case == "flood" else None
     sent = 0
+    pauses = GcPauses()
     try:
-        sim.run()
+        with pauses:
+            sim.run()
     finally:
         if sender is not None:
             out, _ = sender.communicate(timeout=30)
@@ -161,6 +189,7 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
             "sent": sent, "messages_in": sim.bridge.stats.messages_in,
             "drops": sum(link.stats.drops for link in sim.links),
             "rt_priority": rt_priority if not sim.rt_refused else 0, "over_budget": sim.bridge.codec.stats.over_budget,
+            "gc_collections": pauses.count, "gc_full": pauses.full, "gc_pause_max_us": pauses.max_us,
             "horizontal_rms_m": sim.errors.table().get("horizontal position m", (float("nan"),))[0]}
 
 
