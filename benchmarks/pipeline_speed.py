@@ -4,10 +4,11 @@ CPU share of one core at real time (819.2 Hz IMU) in ``mavnav sitl --realtime``.
 At --speedup max every loop callback is timed with perf_counter and booked to the simulator
 (world, fake autopilot, error sampling) or to the bridge (IMU read through the driver and fake
 SPI, GPS and sonar polls, links, the bridge's timers). In --realtime the simulator has its own
-thread, and the bridge's share is its thread's CPU time (``time.thread_time``: the event loop,
-its select() wake-ups and every callback included, the simulator excluded) over the wall time,
-less the fake ADIS16407's SPI frames (819.2 × 14 a second, booked by the fake itself; on the
-Odroid that time is the real spidev ioctl instead). The GPS and sonar fakes' work stays in.
+thread, and the bridge's share is its loop thread's CPU time (``time.thread_time``: the event
+loop, its select() wake-ups and every callback included, the simulator excluded) plus the IMU
+acquisition process's, over the wall time, less the fake ADIS16407's SPI frames and DIO1 reads
+(booked by the fake itself; on the Odroid that time is the real spidev ioctl instead). The GPS
+and sonar fakes' work stays in.
 
     python benchmarks/pipeline_speed.py [--scenario box] [--seconds 60] [--realtime-seconds 20]
 """
@@ -28,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from report import emit, header  # noqa: E402
 
 from mavnav.config import load_config  # noqa: E402
-from mavnav.sitl.realtime import RealtimeSitl, timing_summary  # noqa: E402
+from mavnav.sitl.realtime import RealtimeSitl, bridge_cpu_pct, timing_summary  # noqa: E402
 from mavnav.sitl.runner import SitlOptions, SitlRun  # noqa: E402
 from tests.mavnav.bridge.harness import config_copy  # noqa: E402
 
@@ -61,8 +62,8 @@ def timed_run(scenario: str, seconds: float, speedup: float) -> tuple[dict, floa
 
 
 def realtime_run(scenario: str, seconds: float) -> tuple[float, float, float, str]:
-    """(bridge thread CPU s less the fake SPI chip's frames, process CPU s, wall s, timing line) of a
-    --realtime run."""
+    """(bridge CPU s: its loop thread plus the IMU acquisition process less the fake SPI chip's frames;
+    the bridge process's CPU s; wall s; timing line) of a --realtime run."""
     config = load_config(config_copy(Path(tempfile.mkdtemp())))
     sim = RealtimeSitl(config, SitlOptions(scenario, seconds, 1.0, 1, gcs="", status=False))
     cpu0 = time.process_time()
@@ -70,7 +71,7 @@ def realtime_run(scenario: str, seconds: float) -> tuple[float, float, float, st
         sim.run()
     finally:
         sim.close()
-    bridge_s = (sim.bridge_cpu_us - sim.world.imu.cpu_ns / 1000) / 1e6
+    bridge_s = bridge_cpu_pct(sim) / 100 * sim.wall_us / 1e6
     return bridge_s, time.process_time() - cpu0, sim.wall_us / 1e6, timing_summary(sim)
 
 

@@ -126,12 +126,12 @@ def row(r: dict) -> str:
 
 def section(seconds: float, rt_priority: int, repeat: int) -> list[str]:
     load0 = os.getloadavg()
+    objects, gc_before, gc_after = gc_cost()          # first: the heap of one run, not of all of them
     schedulers = [0] + ([rt_priority] if rt_priority else [])
     references, runs = [], []
     for rt in schedulers:
         references.append((rt, *reference_reader(seconds, rt)))
         runs += runs_at(seconds, rt, repeat)
-    objects, gc_before, gc_after = gc_cost()
     load1 = os.getloadavg()
     top = header("x", f"python benchmarks/realtime_load.py --seconds {seconds:g} --rt-priority {rt_priority} "
                       f"--repeat {repeat}")

@@ -4,8 +4,10 @@ The ADIS16407 has no FIFO: a loop that answers its data-ready line more than one
 (1.22 ms) late loses a sample. Under the default scheduler (CFS) any other busy process on the
 board — a camera pipeline, a compiler, a log upload — can hold the loop's core for several
 milliseconds. ArduPilot's Linux HAL runs its threads under SCHED_FIFO for the same reason, and
-PX4 on Linux does so for its work queues. Only the calling thread is changed (a thread started
-afterwards inherits it). It needs root or CAP_SYS_NICE (``setcap cap_sys_nice+ep`` on the
+PX4 on Linux does so for its work queues. ``mavnav run --rt-priority N`` puts the IMU acquisition
+process (:mod:`mavnav.bridge.imu_acquisition`, the one reader of the chip) at N and the loop at
+N − 1, as ArduPilot's IMU threads run above its main loop. Only the calling thread is changed (a
+thread started afterwards inherits it). It needs root or CAP_SYS_NICE (``setcap cap_sys_nice+ep`` on the
 interpreter, or ``LimitRTPRIO=`` / ``CPUSchedulingPolicy=fifo`` in a systemd unit); the kernel's
 RT throttling (``sched_rt_runtime_us``, 95 % by default) keeps a runaway loop from locking a core.
 """

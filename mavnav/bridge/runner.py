@@ -1,8 +1,10 @@
 """Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
 
-The IMU paces everything: each sample — on its DIO1 data-ready edge when ``imu.data_ready_gpio``
-is configured, else on a timer at the sample rate (polling) — it reads the IMU and feeds the
-estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one
+The IMU paces everything: each sample — from the IMU acquisition process's feed
+(:mod:`mavnav.bridge.imu_feed`: ``mavnav run`` and ``sitl --realtime``; every sample queued, so a
+late loop delays samples but loses none), or, with the driver itself, on its DIO1 data-ready
+edge when ``imu.data_ready_gpio`` is configured, else on a timer at the sample rate (polling) —
+it reads the IMU and feeds the estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one
 PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
@@ -45,6 +47,7 @@ class Navigator:
         self._last_edge_us = t0
         self._feed_bus_faults = 0
         self._feed_silent = False
+        self.imu_failed = False             # the acquisition process exited: the loop was stopped
         if hasattr(imu, "read_samples"):      # an acquisition process's feed: every sample, queued
             loop.watch(imu, self.on_feed, priority=1)
             loop.every(FEED_TIMEOUT_US, self._feed_watchdog, t0 + FEED_TIMEOUT_US, priority=2)
@@ -105,17 +108,23 @@ class Navigator:
         if feed.stats.bus_faults != self._feed_bus_faults:
             self._feed_bus_faults = feed.stats.bus_faults
             self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no response on SPI (all 0xFFFF/0x0000)")
-        if feed.closed:
-            self.loop.unwatch(feed)
+        if feed.closed:                      # it died: without an IMU the bridge is no use; the watchdog
+            self.loop.unwatch(feed)          # stops the loop once that is said (mavnav.service restarts it)
+            self.imu_failed = True
             self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: the acquisition process has exited")
 
     def _feed_watchdog(self) -> None:
         """The acquisition process reads the chip (and falls back to polling it) on its own; here
         only its silence is reported, once per silence."""
-        if self.loop.clock.now_us() - self._last_edge_us >= FEED_TIMEOUT_US and not self._feed_silent:
+        if self.loop.clock.now_us() - self._last_edge_us < FEED_TIMEOUT_US:
+            return
+        if not self._feed_silent and not self.imu_failed:
             self._feed_silent = True
             self.data_ready_timeouts += 1
             self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no samples from the acquisition process")
+        self.bridge.tick()          # no samples, so nothing rides on them: keep HEARTBEAT and STATUSTEXT going
+        if self.imu_failed:
+            self.loop.stop()
 
     def _data_ready_watchdog(self) -> None:
         if self.loop.clock.now_us() - self._last_edge_us >= DATA_READY_TIMEOUT_US:

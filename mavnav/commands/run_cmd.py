@@ -99,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
             imu_process.stop()
         return 1
     loop = EventLoop(clock, RealWaiter(clock))
-    Navigator(bridge, loop, imu, gps, sonar, config.imu.sample_rate_hz, config.mavlink.status_rate_hz,
-              args.status_every)
+    navigator = Navigator(bridge, loop, imu, gps, sonar, config.imu.sample_rate_hz, config.mavlink.status_rate_hz,
+                          args.status_every)
     recorder = None
     if args.record:
         from mavnav.logs.recorder import Recorder
@@ -130,5 +130,9 @@ def run(args: argparse.Namespace) -> int:
     gps.close()
     for link in links:
         link.close()
+    if navigator.imu_failed:
+        print("error: the IMU acquisition process exited; stopping (a service manager restarts mavnav)",
+              file=sys.stderr)
+        return 1
     print("mavnav: stopped", flush=True)
     return 0

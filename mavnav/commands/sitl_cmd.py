@@ -35,11 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", default="", metavar="FILE.tlog", help="record sensors, outputs and truth")
     parser.add_argument("--realtime", action="store_true",
                         help="wall clock: the IMU fake runs free on time.monotonic_ns (its data-ready line a kernel "
-                             "timer), the rest of the world in its own thread, the bridge reads the IMU on its "
-                             "data-ready line, so a stall is a stall")
+                             "timer) and is read by the real driver in the IMU acquisition process, as on a "
+                             "vehicle; the rest of the world in its own thread; so a stall is a stall")
     parser.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                        help="with --realtime: the bridge's loop thread under SCHED_FIFO at priority N (1-99), "
-                             "as mavnav run --rt-priority")
+                        help="with --realtime: the IMU acquisition process under SCHED_FIFO at priority N (1-99), "
+                             "the bridge's loop at N-1, as mavnav run --rt-priority")
 
 
 def scenario_errors(config, scenario: str, seed: int, duration_s: float = 0.0) -> dict[str, tuple[float, float]]:

@@ -10,10 +10,13 @@ Cases (each ``seconds`` of real time, hover scenario):
   fills (the non-blocking write is links.py's; this measures it); ODOMETRY is then measured at a
   UDP ground station.
 
-Each reports IMU samples lost by the fake's own count (latched, then overwritten unread), the
-loop latency (latch → read of a sample; p99 and worst), the ODOMETRY rate at the receiver and
-the bridge thread's CPU share. ``stall_ms`` adds a sleep to every link read: the proof that the
-limits catch a stalled loop.
+Each reports IMU samples lost by the fake's own count (latched, then overwritten unread, in the
+IMU acquisition process that reads it) and dropped in the hand-over to the bridge (the feed's
+overruns), the loop latency (data-ready edge → the bridge has the sample; p99 and worst), the
+ODOMETRY rate at the receiver, the bridge's CPU share (loop thread + acquisition process) and its
+process's garbage collections. ``stall_ms`` adds a sleep to every link read (the loop stalls: the
+latency limit catches it); ``imu_stall_ms`` makes the acquisition process sleep that long once a
+second (the chip's reader stalls: samples are lost).
 """
 
 from __future__ import annotations

@@ -9,9 +9,16 @@ under each load are `make soak` tests: they need the cores the bridge would have
 """
 
 import math
+import os
+import signal
+import threading
 
 import pytest
 
+from mavnav.config import load_config
+from mavnav.sitl.realtime import RealtimeSitl
+from mavnav.sitl.runner import SitlOptions
+from tests.mavnav.bridge.harness import config_copy
 from tests.reliability.realtime_load import CASES, LIMITS, failures, realtime_load
 
 
@@ -50,3 +57,21 @@ def test_a_30_ms_stall_of_the_acquisition_process_loses_samples_by_the_fakes_cou
 def test_limits_hold_under_load(tmp_path, case):
     r = realtime_load(tmp_path, case, 10.0, rt_priority=10)      # as on a vehicle: mavnav run --rt-priority 10
     assert failures(r) == [], r
+
+
+def test_the_bridge_says_so_and_stops_when_the_acquisition_process_dies(tmp_path):
+    """kill -9 of the IMU's reader: the bridge tells the autopilot (STATUSTEXT) and stops its loop,
+    so that ``mavnav run`` exits 1 and the service manager restarts the whole."""
+    config = load_config(config_copy(tmp_path, None))
+    sim = RealtimeSitl(config, SitlOptions("hover", 30.0, 1.0, 3, gcs="", status=False))
+    killer = threading.Timer(1.5, lambda: os.kill(sim.imu_process.proc.pid, signal.SIGKILL))
+    killer.start()
+    try:
+        sim.run()
+        sim.autopilot.pump()                    # read what the bridge sent last
+    finally:
+        killer.join()
+        sim.close()
+    assert sim.navigator.imu_failed and sim.wall_us < 20e6     # stopped, long before its 30 s
+    texts = [m.text for _, m in sim.autopilot.received if m.get_type() == "STATUSTEXT"]
+    assert any("acquisition process has exited" in t for t in texts), texts
