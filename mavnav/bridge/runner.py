@@ -4,8 +4,8 @@ The IMU paces everything: each sample — from the IMU acquisition process's fee
 (:mod:`mavnav.bridge.imu_feed`: ``mavnav run`` and ``sitl --realtime``; every sample queued, so a
 late loop delays samples but loses none), or, with the driver itself, on its DIO1 data-ready
 edge when ``imu.data_ready_gpio`` is configured, else on a timer at the sample rate (polling) —
-it reads the IMU and feeds the estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one
-PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
+it reads the IMU and feeds the estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends
+the bridge's paced output (one PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
 watched (TCP, whose socket changes on reconnect, is polled every 5 ms), after the IMU's line when
