@@ -88,8 +88,12 @@ def main(argv: list[str] | None = None) -> int:
         imu.read = stalling(imu.read, clock, args.stall_ms, args.stall_every_s)
 
     def go(fields: dict) -> None:
-        fake.run_free(int(fields["start_ns"]), clock.now_ns)
+        start_ns = int(fields["start_ns"])
+        fake.run_free(start_ns, clock.now_ns)
         fake.count_cpu(clock.now_ns)           # the fake chip's frames (see count_cpu): a real chip answers in hardware
+        # the simulated chip starts sampling at start_ns (a real one has long been sampling): a read
+        # before it, by the loop's no-edge fallback, would find empty registers, a bus fault
+        clock.sleep_until_us(start_ns // 1000 - 1000)
 
     def final() -> dict:
         if fake.running_free:                  # a sample is lost once the next one overwrote it: judge

@@ -41,7 +41,7 @@ class ImuProcess:
         r, w = make_pipe()
         self.proc = subprocess.Popen([sys.executable, "-m", module, "--feed-fd", str(w), *args],
                                      pass_fds=(w, *pass_fds), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     text=True)
+                                     text=True, start_new_session=True)   # Ctrl-C is the bridge's to handle
         os.close(w)                 # the child holds the only write end: its exit reads as end-of-file
         self.feed = ImuFeed(r)
         self.final: dict = {}

@@ -29,6 +29,7 @@ from mavnav.bridge.loop import EventLoop
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000
 FEED_TIMEOUT_US = 100_000        # no sample from the acquisition process for this long: say so (once)
+IMU_FAILED_STOP_US = 1_000_000   # the acquisition process has exited: stop at the latest this long after
 DATA_READY_TIMEOUT_US = 10_000   # no edge for this long: poll the IMU (a broken line must not stop the filter)
 
 
@@ -123,8 +124,9 @@ class Navigator:
             self.data_ready_timeouts += 1
             self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no samples from the acquisition process")
         self.bridge.tick()          # no samples, so nothing rides on them: keep HEARTBEAT and STATUSTEXT going
-        if self.imu_failed:
-            self.loop.stop()
+        if self.imu_failed and (not len(self.bridge.texts) or
+                                self.loop.clock.now_us() - self._last_edge_us >= IMU_FAILED_STOP_US):
+            self.loop.stop()        # once the texts are out (they are paced), or at the latest after 1 s
 
     def _data_ready_watchdog(self) -> None:
         if self.loop.clock.now_us() - self._last_edge_us >= DATA_READY_TIMEOUT_US:

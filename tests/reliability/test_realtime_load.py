@@ -75,3 +75,4 @@ def test_the_bridge_says_so_and_stops_when_the_acquisition_process_dies(tmp_path
     assert sim.navigator.imu_failed and sim.wall_us < 20e6     # stopped, long before its 30 s
     texts = [m.text for _, m in sim.autopilot.received if m.get_type() == "STATUSTEXT"]
     assert any("acquisition process has exited" in t for t in texts), texts
+    assert not any("no response on SPI" in t for t in texts), texts    # no false alarm before the chip's start
