@@ -1,9 +1,11 @@
 """Wire the drivers and links to the bridge on the event loop (shared by ``run`` and ``sitl``).
 
-The IMU paces everything: each sample — on its DIO1 data-ready edge when ``imu.data_ready_gpio``
-is configured, else on a timer at the sample rate (polling) — it reads the IMU and feeds the
-estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends the bridge's paced output (one
-PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
+The IMU paces everything: each sample — from the IMU acquisition process's feed
+(:mod:`mavnav.bridge.imu_feed`: ``mavnav run`` and ``sitl --realtime``; every sample queued, so a
+late loop delays samples but loses none), or, with the driver itself, on its DIO1 data-ready
+edge when ``imu.data_ready_gpio`` is configured, else on a timer at the sample rate (polling) —
+it reads the IMU and feeds the estimator; every ``POLL_EVERY`` samples (≈ 10 ms) it also sends
+the bridge's paced output (one PARAM_VALUE of a list download) and polls the GPS and the sonar (the GPS port is reopened
 at each baud change, so it is polled rather than watched) and, at ``status_rate_hz``, runs the
 bridge's timers. Riding on the IMU tick keeps the loop at one wake-up per IMU sample. Link fds are
 watched (TCP, whose socket changes on reconnect, is polled every 5 ms), after the IMU's line when
@@ -26,6 +28,8 @@ from mavnav.bridge.loop import EventLoop
 
 POLL_EVERY = 8            # IMU samples between GPS/sonar polls (≈ 9.8 ms at 819.2 Hz)
 LINK_POLL_US = 5_000
+FEED_TIMEOUT_US = 100_000        # no sample from the acquisition process for this long: say so (once)
+IMU_FAILED_STOP_US = 1_000_000   # the acquisition process has exited: stop at the latest this long after
 DATA_READY_TIMEOUT_US = 10_000   # no edge for this long: poll the IMU (a broken line must not stop the filter)
 
 
@@ -42,7 +46,13 @@ class Navigator:
         self.max_loop_latency_us = 0
         self.latency_log = None            # an array('q') to keep every edge's loop latency (benchmarks)
         self._last_edge_us = t0
-        if self.data_ready is not None:
+        self._feed_bus_faults = 0
+        self._feed_silent = False
+        self.imu_failed = False             # the acquisition process exited: the loop was stopped
+        if hasattr(imu, "read_samples"):      # an acquisition process's feed: every sample, queued
+            loop.watch(imu, self.on_feed, priority=1)
+            loop.every(FEED_TIMEOUT_US, self._feed_watchdog, t0 + FEED_TIMEOUT_US, priority=2)
+        elif self.data_ready is not None:
             loop.watch(self.data_ready, self.on_data_ready, priority=1)   # each sample when the chip says so, first
             loop.every(DATA_READY_TIMEOUT_US, self._data_ready_watchdog, t0 + DATA_READY_TIMEOUT_US, priority=2)
         else:
@@ -79,6 +89,45 @@ class Navigator:
             self.latency_log.append(latency)
         self.on_imu_tick()
 
+    def on_feed(self) -> None:
+        """The acquisition process queued samples (several after a late wake-up: none lost, all
+        processed in order, each as its own tick)."""
+        feed = self.imu
+        now = self.loop.clock.now_us()
+        samples = feed.read_samples()
+        if samples:
+            self._last_edge_us, self._feed_silent = now, False
+        for sample, edge_us in samples:
+            latency = now - edge_us             # data-ready edge → the bridge has the sample
+            self.max_loop_latency_us = max(self.max_loop_latency_us, latency)
+            if self.latency_log is not None:
+                self.latency_log.append(latency)
+            if sample.alarm:
+                self.bridge.notify(mavlink2.MAV_SEVERITY_WARNING, f"IMU alarm DIAG_STAT={sample.diag_stat:#06x}")
+            self.bridge.on_imu(sample)
+            self._after_sample()
+        if feed.stats.bus_faults != self._feed_bus_faults:
+            self._feed_bus_faults = feed.stats.bus_faults
+            self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no response on SPI (all 0xFFFF/0x0000)")
+        if feed.closed:                      # it died: without an IMU the bridge is no use; the watchdog
+            self.loop.unwatch(feed)          # stops the loop once that is said (mavnav.service restarts it)
+            self.imu_failed = True
+            self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: the acquisition process has exited")
+
+    def _feed_watchdog(self) -> None:
+        """The acquisition process reads the chip (and falls back to polling it) on its own; here
+        only its silence is reported, once per silence."""
+        if self.loop.clock.now_us() - self._last_edge_us < FEED_TIMEOUT_US:
+            return
+        if not self._feed_silent and not self.imu_failed:
+            self._feed_silent = True
+            self.data_ready_timeouts += 1
+            self.bridge.notify(mavlink2.MAV_SEVERITY_CRITICAL, "IMU: no samples from the acquisition process")
+        self.bridge.tick()          # no samples, so nothing rides on them: keep HEARTBEAT and STATUSTEXT going
+        if self.imu_failed and (not len(self.bridge.texts) or
+                                self.loop.clock.now_us() - self._last_edge_us >= IMU_FAILED_STOP_US):
+            self.loop.stop()        # once the texts are out (they are paced), or at the latest after 1 s
+
     def _data_ready_watchdog(self) -> None:
         if self.loop.clock.now_us() - self._last_edge_us >= DATA_READY_TIMEOUT_US:
             self.data_ready_timeouts += 1
@@ -86,6 +135,11 @@ class Navigator:
 
     def on_imu_tick(self) -> None:
         self.read_imu()
+        self._after_sample()
+
+    def _after_sample(self) -> None:
+        """What rides on each IMU sample: GPS/sonar polls and the paced output every POLL_EVERY,
+        the bridge's timers at the status rate."""
         self._count += 1
         if self._count % POLL_EVERY == 0:
             self.bridge.pace()

@@ -55,6 +55,7 @@ class FakeAdis16407:
         self.latched = 0
         self.last_latch_us = 0
         self.unread = 0                  # samples overwritten before the driver read them: lost, by our count
+        self.lost_at: list[tuple[int, int]] = []   # run_free: (sample index, samples lost before it), the first 100
         self.cpu_ns = 0                  # count_cpu: CPU time spent in this fake's frames, ns
         self._free = None                # run_free: (start ns, period ns, now_ns)
         self._k = -1                     # run_free: index of the sample in the output registers
@@ -157,20 +158,40 @@ class FakeAdis16407:
         if self.data_ready is not None and msc & 0x4 and msc & 0x2 and not msc & 0x1:
             self.data_ready.arm(start_ns, period_ns)
 
-    def count_cpu(self, thread_ns) -> None:
-        """Book the CPU time of every SPI frame in :attr:`cpu_ns` (``thread_ns``: the calling
-        thread's CPU clock, ns), so a benchmark can take this fake's cost out of the bridge thread's:
-        a real chip answers in hardware. The two clock reads per frame are booked here too."""
+    @property
+    def running_free(self) -> bool:
+        """Latching on its own clock (:meth:`run_free`), not on :meth:`latch`."""
+        return self._free is not None
+
+    def count_cpu(self, clock_ns) -> None:
+        """Book the time of every SPI frame, and of every read of the DIO1 line if it is set, in
+        :attr:`cpu_ns` (``clock_ns``: a ns clock), so a benchmark can take this fake's cost out of
+        its reader's: a real chip answers in hardware, and a real line's events come from the
+        kernel. With a thread CPU clock each read is a system call, dearer than the frame it
+        times; in the acquisition process (one thread, SCHED_FIFO in the benchmarks) the
+        monotonic clock (vDSO) is used: the wall time of a 2 µs frame is its CPU time unless the
+        process is preempted inside it."""
         plain = self.transfer16
         self.cpu_ns = 0
 
         def timed(word: int) -> int:
-            t0 = thread_ns()
+            t0 = clock_ns()
             try:
                 return plain(word)
             finally:
-                self.cpu_ns += thread_ns() - t0
+                self.cpu_ns += clock_ns() - t0
         self.transfer16 = timed
+        line = self.data_ready
+        if line is not None:
+            read_events = line.read_edge_events
+
+            def timed_events():
+                t0 = clock_ns()
+                try:
+                    return read_events()
+                finally:
+                    self.cpu_ns += clock_ns() - t0
+            line.read_edge_events = timed_events
 
     def catch_up(self, at_ns: int | None = None) -> None:
         """Free-running: bring the registers to the sample latched by ``at_ns`` (default: now),
@@ -181,7 +202,10 @@ class FakeAdis16407:
             return
         k = (t - start_ns) // period_ns
         if self._k >= 0:
-            self.unread += k - self._k - 1 + (1 if self._regs[chip.XGYRO_OUT] & chip.ND_BIT else 0)
+            lost = k - self._k - 1 + (1 if self._regs[chip.XGYRO_OUT] & chip.ND_BIT else 0)
+            if lost and len(self.lost_at) < 100:
+                self.lost_at.append((k, lost))
+            self.unread += lost
         self.latched += k - self._k
         self._k = k
         self._next_latch_ns = start_ns + (k + 1) * period_ns

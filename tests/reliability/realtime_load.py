@@ -10,14 +10,18 @@ Cases (each ``seconds`` of real time, hover scenario):
   fills (the non-blocking write is links.py's; this measures it); ODOMETRY is then measured at a
   UDP ground station.
 
-Each reports IMU samples lost by the fake's own count (latched, then overwritten unread), the
-loop latency (latch → read of a sample; p99 and worst), the ODOMETRY rate at the receiver and
-the bridge thread's CPU share. ``stall_ms`` adds a sleep to every link read: the proof that the
-limits catch a stalled loop.
+Each reports IMU samples lost by the fake's own count (latched, then overwritten unread, in the
+IMU acquisition process that reads it) and dropped in the hand-over to the bridge (the feed's
+overruns), the loop latency (data-ready edge → the bridge has the sample; p99 and worst), the
+ODOMETRY rate at the receiver, the bridge's CPU share (loop thread + acquisition process) and its
+process's garbage collections. ``stall_ms`` adds a sleep to every link read (the loop stalls: the
+latency limit catches it); ``imu_stall_ms`` makes the acquisition process sleep that long once a
+second (the chip's reader stalls: samples are lost).
 """
 
 from __future__ import annotations
 
+import gc
 import socket
 import subprocess
 import sys
@@ -28,7 +32,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavnav.config import load_config
-from mavnav.sitl.realtime import RealtimeSitl, bridge_cpu_pct
+from mavnav.sitl.realtime import RealtimeSitl, acquisition_cpu_pct, bridge_cpu_pct
 from mavnav.sitl.runner import SitlOptions
 from tests.mavnav.bridge.harness import config_copy, free_udp_port
 
@@ -94,6 +98,30 @@ def flood_sender(port: int, seconds: float) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
 
 
+class GcPauses:
+    """The bridge process's garbage collections while in the block: how many, how many full
+    (generation 2), the longest pause (µs, wall clock: it stops every thread of the process)."""
+
+    def __init__(self) -> None:
+        self.count = self.full = self.max_us = 0
+        self._t0 = 0
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter_ns()
+            return
+        self.count += 1
+        self.full += info["generation"] == 2
+        self.max_us = max(self.max_us, (time.perf_counter_ns() - self._t0) // 1000)
+
+    def __enter__(self) -> GcPauses:
+        gc.callbacks.append(self._callback)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        gc.callbacks.remove(self._callback)
+
+
 def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
     """Messages per second after the first ``skip_s`` seconds of them (the filter's start)."""
     steady = [t for t in arrivals if arrivals and t >= arrivals[0] + skip_s]
@@ -101,9 +129,10 @@ def rate_hz(arrivals: list[float], skip_s: float = 1.0) -> float:
 
 
 def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, replace: dict | None = None,
-                  rt_priority: int = 0) -> dict:
+                  rt_priority: int = 0, imu_stall_ms: float = 0.0, gc_freeze: bool = True) -> dict:
     """One run; ``replace`` edits the config text (see tests/mavnav/bridge/harness.config_copy);
-    ``rt_priority``: the bridge's loop thread under SCHED_FIFO (``--rt-priority``)."""
+    ``rt_priority``: the acquisition process and the bridge's loop thread under SCHED_FIFO
+    (``--rt-priority``); ``imu_stall_ms``: the acquisition process stalls that long once a second."""
     if case not in CASES:
         raise ValueError(f"unknown case {case!r}: expected one of {CASES}")
     receiver = server = None
@@ -120,7 +149,8 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         gcs = f"udpout:127.0.0.1:{receiver.port}"
     config = load_config(config_copy(tmp, replace))
     sim = RealtimeSitl(config, SitlOptions("hover", seconds, 1.0, 3, gcs=gcs, status=False,
-                                                  rt_priority=rt_priority))
+                                           rt_priority=rt_priority), imu_stall_ms=imu_stall_ms,
+                       gc_freeze=gc_freeze)
     if case == "autopilot-not-drained":
         sim.autopilot.pump = lambda: None         # its timer is set up when the run starts: it never reads
     if stall_ms > 0:
@@ -132,8 +162,10 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
         sim.navigator.read_link = stalled
     sender = flood_sender(sim.links[1].local_address[1], seconds + 1.0) if case == "flood" else None
     sent = 0
+    pauses = GcPauses()
     try:
-        sim.run()
+        with pauses:
+            sim.run()
     finally:
         if sender is not None:
             out, _ = sender.communicate(timeout=30)
@@ -148,10 +180,11 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
     else:
         odometry = rate_hz([t / 1e6 for t, m in sim.autopilot.received if m.get_type() == "ODOMETRY"])
     lat = np.frombuffer(sim.latency_us, dtype=np.int64) if len(sim.latency_us) else np.zeros(1, dtype=np.int64)
-    fake = sim.world.imu
-    return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_latched": fake.latched,
-            "imu_lost": fake.unread, "imu_read": sim.bridge.pipeline.stats.imu,
-            "edge_overflows": fake.data_ready.overflows,
+    f = sim.imu_final
+    return {"case": case, "seconds": seconds, "stall_ms": stall_ms, "imu_stall_ms": imu_stall_ms,
+            "imu_latched": f.get("latched", 0), "imu_lost": f.get("unread", -1), "imu_dropped": f.get("overruns", -1),
+            "imu_read": sim.bridge.pipeline.stats.imu, "edge_overflows": f.get("edge_overflows", 0),
+            "acquisition_cpu_pct": acquisition_cpu_pct(sim),
             "world_overruns": sim.world_loop.overruns, "latency_p50_us": float(np.percentile(lat, 50)),
             "latency_p99_us": float(np.percentile(lat, 99)), "latency_max_us": int(lat.max()),
             "odometry_hz": odometry, "bridge_cpu_pct": bridge_cpu_pct(sim),
@@ -159,6 +192,7 @@ def realtime_load(tmp, case: str, seconds: float = 10.0, stall_ms: float = 0.0, 
             "sent": sent, "messages_in": sim.bridge.stats.messages_in,
             "drops": sum(link.stats.drops for link in sim.links),
             "rt_priority": rt_priority if not sim.rt_refused else 0, "over_budget": sim.bridge.codec.stats.over_budget,
+            "gc_collections": pauses.count, "gc_full": pauses.full, "gc_pause_max_us": pauses.max_us,
             "horizontal_rms_m": sim.errors.table().get("horizontal position m", (float("nan"),))[0]}
 
 
@@ -167,6 +201,8 @@ def failures(r: dict) -> list[str]:
     out = []
     if r["imu_lost"] > LIMITS["imu_lost"]:
         out.append(f"{r['imu_lost']} IMU samples lost")
+    if r["imu_dropped"] > LIMITS["imu_lost"]:
+        out.append(f"{r['imu_dropped']} IMU samples dropped in the hand-over")
     if r["odometry_hz"] < LIMITS["odometry_hz"]:
         out.append(f"ODOMETRY {r['odometry_hz']:.1f} Hz")
     if r["latency_p99_us"] > LIMITS["latency_p99_us"]:
