@@ -83,6 +83,11 @@ class FilterParams:
     abl_tau_s: float = 0.5
     rest_gyro_rad_s: float = 0.05
     rest_vibration_m_s2: float = 1.0
+    # IMU noise from the vehicle's measured vibration (estimator/vibration.py, model bias): each
+    # sample's input variance gains (scale × measured σ)², so one scale carries across vehicles
+    # whose vibration differs where a fixed σ does not; 0 leaves Q to the σ above
+    accel_vibe_scale: float = 0.0
+    gyro_vibe_scale: float = 0.0
 
 
 def _vector(name: str, field: str, unit: str, default: tuple[float, ...], lo: float, hi: float, doc: str):
@@ -143,6 +148,10 @@ def param_schema() -> tuple[ParamSpec, ...]:
                   "At rest below this low-passed body rate (horizontal accel bias then held)"),
         ParamSpec("EKF_REST_VIB", "rest_vibration_m_s2", None, "m/s/s", d.rest_vibration_m_s2, 0.0, 20.0,
                   "At rest below this low-passed change of specific force between steps"),
+        ParamSpec("EKF_VIBE_ACC", "accel_vibe_scale", None, "x", d.accel_vibe_scale, 0.0, 20.0,
+                  "Accel noise from measured vibration: this times its sigma about a 5 Hz low-pass; 0 off"),
+        ParamSpec("EKF_VIBE_GYR", "gyro_vibe_scale", None, "x", d.gyro_vibe_scale, 0.0, 20.0,
+                  "Gyro noise from measured vibration: this times its sigma about a 5 Hz low-pass; 0 off"),
     )
     return scalars + vectors + tail
 

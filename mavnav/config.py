@@ -237,6 +237,8 @@ class PresetFile:
     accel_bias_rw: float | None = None
     gate_sigma: float | None = None
     gate_timeout_s: float | None = None
+    accel_vibe_scale: float | None = None
+    gyro_vibe_scale: float | None = None
 
 
 def load_preset(path: str | Path, imu_rate_hz: float) -> FilterParams:

@@ -16,7 +16,9 @@ Policy (the thesis's, extended for model ``bias``):
   pressure is the mean pressure during alignment.
 - Each IMU sample predicts (model ``thesis``), or goes through the IMU front end
   (estimator/imu_frontend.py: delta angle/velocity with coning and sculling, one predict per
-  ``filter_rate_hz`` interval, low-rate logs one per sample; model ``bias``); after each predict
+  ``filter_rate_hz`` interval, low-rate logs one per sample; model ``bias``, its input noise
+  raised by the measured vibration while ``EKF_VIBE_ACC``/``EKF_VIBE_GYR`` > 0,
+  estimator/vibration.py); after each predict
   whatever arrived since the last one is fused in the thesis's priority order: GPS (position,
   then RMC velocity for model ``bias``), sonar, then magnetometer (at ``mag_rate_hz``), then
   barometer (model ``bias``, at ``baro_rate_hz``, only while the sonar has had no valid reading
@@ -75,6 +77,7 @@ from mavnav.estimator.imu_frontend import DEFAULT_FILTER_RATE_HZ, ImuFrontEnd
 from mavnav.estimator.measurements import gps_position, gps_velocity, mag_yaw
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.status import FusionStatus
+from mavnav.estimator.vibration import VibrationMeter
 from mavnav.filter_start import start_state
 from mavnav.height_policy import HeightPolicy
 from mavnav.saturation import SaturationCoast, coast_inputs, widen_for_saturation
@@ -141,6 +144,7 @@ class Pipeline:
         self._height = HeightPolicy(ekf, self._history, self.stats, self.events)
         self._mag_ref: tuple[float, float] | None = None
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
+        self._vibration = VibrationMeter()   # fed only while EKF_VIBE_ACC/GYR > 0 (model bias)
         self._saturation = SaturationCoast()
         self._clipped = False         # a saturated sample since the last predict (accel-bias inhibit)
 
@@ -224,6 +228,10 @@ class Pipeline:
         if self._frontend is None:
             clipped, self._clipped = self._clipped, False
             return self.ekf.predict(gyro, accel, dt, t_us, clipping=clipped).ok
+        p = self.ekf.params
+        vibe = p.accel_vibe_scale > 0.0 or p.gyro_vibe_scale > 0.0
+        if vibe:
+            self._vibration.add(gyro, accel, dt)
         d = self._frontend.add(t_us, gyro, accel, dt)
         if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
             self.stats.warnings.append(self._frontend.warning)
@@ -231,8 +239,12 @@ class Pipeline:
         if d is None:
             return None
         clipped, self._clipped = self._clipped, False
-        return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
-                                d.extra_accel_var, clipped).ok
+        extra_g, extra_f = d.extra_gyro_var, d.extra_accel_var
+        if vibe:
+            extra_g, extra_f = self._vibration.extra_variance(p.accel_vibe_scale, p.gyro_vibe_scale, d.samples,
+                                                              extra_g, extra_f)
+        return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, extra_g, extra_f,
+                                clipped).ok
 
     # -- start-up --------------------------------------------------------------------------------
     def _try_start(self, sample: ImuSample) -> None:
