@@ -4,6 +4,9 @@ Imports ../shared/data's ArduPilot and PX4 logs, runs ``mavnav tune`` on the Ard
 (holdout: the PX4 logs) and on the PX4 hop (holdout: the ArduPilot flight and the other PX4 log),
 writes the two presets into config/noise/ and the tables, with wall-clock times, to
 benchmarks/tune.md. A third run times the 8-parameter fit (per-axis IMU noise) on the ArduPilot log.
+Both fits start from PX4 ekf2's published defaults and fit the accelerometer's measured-vibration
+scale with the fixed σ; a last table replays every preset on both flights, each tuned preset's
+holdout marked.
 
     python benchmarks/tune_reallogs.py [--workers 2] [--max-points 400] [--out benchmarks/tune.md]
 """
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import io
 import sys
 import tempfile
@@ -29,7 +33,11 @@ from mavnav.logs.importers import import_log  # noqa: E402
 DATA = ROOT.parent / "shared" / "data"
 LOGS = {"ap": "ardupilot/uob-2023-07-06_10-12-18.bin", "px4": "px4/sample_log_small.ulg",
         "px4esc": "px4/esc_status_log.ulg"}
-PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_MAG_*"
+# the accelerometer's noise as a floor (a density) plus a scale on its measured vibration
+# (estimator/vibration.py): the scale is what should carry from one vehicle to another
+PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_MAG_*,EKF_VIBE_ACC"
+# starting point: PX4 ekf2's published defaults (config/noise/ekf2-defaults.toml), not a log's
+START = "ekf2-defaults"
 # ArduPilot floors its GPS R at EK3_POSNE_M_NSE (0.5 m): fixes agree to cm with each other while
 # their error wanders by metres, and a white-noise fit would believe the cm (README, "Tuning")
 FLOOR = "EKF_GPS_XY_SIG=0.5:,EKF_GPS_Z_SIG=0.5:"
@@ -37,7 +45,7 @@ RUNS = (  # (title, training, holdout, preset written, extra arguments)
     ("ArduPilot flight → PX4 logs", ["ap"], ["px4", "px4esc"], "tuned-arducopter", ["--bounds", FLOOR]),
     ("PX4 hop → ArduPilot flight and PX4 flight", ["px4"], ["ap", "px4esc"], "tuned-px4", ["--bounds", FLOOR]),
     ("ArduPilot flight, 8 parameters (per axis), timing", ["ap"], [], "",
-     ["--params", "EKF_ACC_*,EKF_GYR_*,EKF_GPS_V_SIG,EKF_MAG_SIG", "--per-axis"]),
+     ["--params", "EKF_ACC_*,EKF_GYR_*,EKF_GPS_V_SIG,EKF_MAG_SIG", "--per-axis", "--preset", "allan-density"]),
 )
 
 
@@ -49,6 +57,8 @@ def tune(paths: dict[str, Path], run, workers: int, max_points: int, tmp: Path) 
             "--cache", str(tmp / f"{preset or 'timing'}.jsonl")]
     if "--params" not in extra:
         args += ["--params", PARAMS]
+    if "--preset" not in extra:
+        args += ["--preset", START]
     args += extra
     sources = "; ".join(f"{k}.tlog = mavnav import ../shared/data/{LOGS[k]}" for k in train + holdout)
     notes = ["--note", f"Logs: {sources}", "--note", "Made by python benchmarks/tune_reallogs.py; results in "
@@ -62,6 +72,43 @@ def tune(paths: dict[str, Path], run, workers: int, max_points: int, tmp: Path) 
         raise SystemExit(f"{title}: mavnav tune failed")
     shown = " ".join(a if not a.startswith("/") else Path(a).name for a in args)
     return text.getvalue().split("\nwrote ")[0], wall, [f"mavnav {shown}"]
+
+
+# the cross table: every preset on every log, untuned ones and each tuned one with its role
+TABLE_PRESETS = (("allan-density", {}, "default (the config's)"),
+                 ("ekf2-defaults", {}, "published PX4 ekf2 defaults"),
+                 ("ekf3-defaults", {}, "published ArduPilot EKF3 copter defaults"),
+                 ("ekf2-defaults", {"EKF_VIBE_ACC": 1.0}, "ekf2 defaults + measured vibration ×1"),
+                 ("tuned-arducopter", {}, "tuned on ap"),
+                 ("tuned-px4", {}, "tuned on px4"))
+TABLE_LOGS = ("ap", "px4")
+COLUMNS = ("horiz RMS m", "down RMS m", "vel RMS m/s", "roll/pitch RMS deg", "yaw RMS deg")
+
+
+def cross_table(paths: dict[str, Path], workers: int, tmp: Path) -> list[str]:
+    """Markdown rows: each preset (with its changes) replayed on each log, gate on, by `mavnav batch`."""
+    rows = ["| log | preset | role | " + " | ".join(COLUMNS) + " |", "|---|---|---|" + "---|" * len(COLUMNS)]
+    results = {}
+    for k, (preset, changes, _) in enumerate(TABLE_PRESETS):
+        out = tmp / f"cross{k}.csv"
+        sets = [a for name, value in changes.items() for a in ("--set", f"{name}={value}")]
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = mavnav(["batch", "replay", *(str(paths[key]) for key in TABLE_LOGS), "--preset", preset,
+                           "--workers", str(workers), "-o", str(out), *sets])
+        if code:
+            raise SystemExit(f"batch replay {preset} failed")
+        with out.open(newline="") as f:
+            for row in csv.DictReader(f):
+                results[(Path(row["log"]).stem, k)] = row
+    for key in TABLE_LOGS:
+        for k, (preset, changes, what) in enumerate(TABLE_PRESETS):
+            row = results[(key, k)]
+            trained = {"tuned-arducopter": "ap", "tuned-px4": "px4"}.get(preset)
+            role = what if trained is None else ("training" if trained == key else "**holdout**")
+            shown = preset + "".join(f" {n}={v:g}" for n, v in changes.items())
+            rows.append(f"| {key}.tlog | {shown} | {role} | " + " | ".join(f"{float(row[c]):.3f}" for c in COLUMNS)
+                        + " |")
+    return rows
 
 
 def main() -> int:
@@ -94,6 +141,9 @@ def main() -> int:
                       f"({args.workers} workers)" + (f"; preset `config/noise/{run[3]}.toml`" if run[3] else ""),
                       "", report, ""]
             print(f"{run[0]}: {wall / 60:.1f} min", file=sys.stderr)
+        lines += ["## Every preset on both flights (gate on, as the filter runs)", "",
+                  f"`mavnav batch replay ap.tlog px4.tlog --preset P [--set …] --workers {args.workers}`", ""]
+        lines += cross_table(paths, args.workers, tmp) + [""]
     return emit(lines, args.out)
 
 

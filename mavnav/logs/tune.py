@@ -49,6 +49,12 @@ from mavnav.logs.eval_cache import EvalCache, file_digest, point_key
 from mavnav.logs.evaluate import ReplayJob, ReplayOutcome, config_with, run_replay_job
 
 DENSITY_FIELDS = ("accel_sigma_m_s2", "gyro_sigma_rad_s")
+# Scales that may be 0 (off) yet are fitted on a log scale: searched from SCALE_FLOOR up, and
+# started at 1 when the preset has them off (the vibration meter reads the per-sample σ that Q
+# wants, so 1 is "the measured noise as it is"; from 0 the gradient would be nil).
+SCALE_PARAMS = ("EKF_VIBE_ACC", "EKF_VIBE_GYR")
+SCALE_FLOOR = 0.01
+SCALE_START = 1.0
 DEFAULT_PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_MAG_*"
 METHODS = ("lbfgs", "powell", "nelder-mead")
 
@@ -68,11 +74,16 @@ def select_params(patterns: str) -> list[ParamSpec]:
         chosen.update(matched)
     specs = [s for s in schema if s.name in chosen]
     for s in specs:
-        if s.min <= 0:
+        if s.min <= 0 and s.name not in SCALE_PARAMS:
             raise ParamError(f"--params {s.name}: can be 0 ({s.doc}), not a noise value to fit on a log scale")
     if not specs:
         raise ParamError("--params: no parameter given")
     return specs
+
+
+def lowest(spec: ParamSpec) -> float:
+    """The smallest value searched: the schema's minimum, or SCALE_FLOOR for a scale that may be 0."""
+    return SCALE_FLOOR if spec.name in SCALE_PARAMS and spec.min <= 0 else spec.min
 
 
 def parse_limits(text: str) -> dict[str, tuple[float, float]]:
@@ -86,7 +97,7 @@ def parse_limits(text: str) -> dict[str, tuple[float, float]]:
             raise ParamError(f"--bounds {item}: expected NAME=LO:HI (a side may be empty)")
         spec = spec_by_name(name.strip().upper())
         try:
-            lo = float(lo_text) if lo_text.strip() else spec.min
+            lo = float(lo_text) if lo_text.strip() else lowest(spec)
             hi = float(hi_text) if hi_text.strip() else spec.max
         except ValueError:
             raise ParamError(f"--bounds {item}: LO and HI must be numbers") from None
@@ -209,7 +220,11 @@ class Tuner:
 
     def start(self, values: dict[str, float]) -> list[float]:
         """ln of each variable at ``values`` (tied axes: the geometric mean)."""
-        return [float(np.mean([math.log(values[s.name]) for s in v.specs])) for v in self.variables]
+        def ln(spec):
+            value = values[spec.name]
+            return math.log(SCALE_START if value <= 0 and spec.name in SCALE_PARAMS else value)
+
+        return [float(np.mean([ln(s) for s in v.specs])) for v in self.variables]
 
     def changes_for(self, values: dict[str, float], rate_hz: float) -> tuple[tuple[str, float], ...]:
         """Parameter changes (MAVLink names, per-sample σ at ``rate_hz``) for one log."""
@@ -223,7 +238,7 @@ class Tuner:
         out = []
         for v in self.variables:
             scale = [1.0 / math.sqrt(f) for f in rates] if v.density else [1.0]
-            lo = max(self.limits.get(s.name, (s.min, s.max))[0] * k for s in v.specs for k in scale)
+            lo = max(self.limits.get(s.name, (lowest(s), s.max))[0] * k for s in v.specs for k in scale)
             hi = min(self.limits.get(s.name, (s.min, s.max))[1] * k for s in v.specs for k in scale)
             out.append((math.log(lo), math.log(hi)))
         return out

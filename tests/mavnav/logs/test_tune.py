@@ -15,7 +15,7 @@ import pytest
 from mavnav.cli import main
 from mavnav.config import load_config, load_preset
 from mavnav.logs.eval_cache import EvalCache
-from mavnav.logs.tune import Tuner, select_params, variables
+from mavnav.logs.tune import Tuner, parse_limits, select_params, variables
 from mavnav.sitl.runner import SitlOptions, SitlRun
 from tests.mavnav.bridge.harness import config_copy
 
@@ -108,3 +108,15 @@ def test_density_bounds_are_the_schema_bounds_at_the_log_rate(records):
     (xy_lo, xy_hi), (acc_lo, acc_hi) = tuner.bounds()    # schema order: GPS first, then the tied accel
     assert math.exp(xy_lo) == pytest.approx(0.01) and math.exp(xy_hi) == pytest.approx(100.0)
     assert math.exp(acc_lo) * 5.0 == pytest.approx(1e-5) and math.exp(acc_hi) * 5.0 == pytest.approx(50.0)
+
+
+def test_a_vibration_scale_that_is_off_is_searched_from_a_floor_and_started_at_one(records):
+    """EKF_VIBE_ACC may be 0 (off): fitted on ln from 0.01 up (not ln 0), started at 1 when the preset has it off."""
+    config_path, (train, _), _ = records
+    tuner = Tuner([str(train)], [], str(config_path), patterns="EKF_VIBE_ACC", cache=EvalCache(None))
+    tuner.runs[0].rate_hz = 25.0
+    ((lo, hi),) = tuner.bounds()
+    assert math.exp(lo) == pytest.approx(0.01) and math.exp(hi) == pytest.approx(20.0)
+    assert tuner.start({"EKF_VIBE_ACC": 0.0}) == [0.0]
+    assert tuner.start({"EKF_VIBE_ACC": 2.0}) == [pytest.approx(math.log(2.0))]
+    assert parse_limits("EKF_VIBE_ACC=:5") == {"EKF_VIBE_ACC": (0.01, 5.0)}
