@@ -8,7 +8,7 @@ Both fits start from PX4 ekf2's published defaults and fit the accelerometer's m
 scale with the fixed σ; a last table replays every preset on both flights, each tuned preset's
 holdout marked.
 
-    python benchmarks/tune_reallogs.py [--workers 2] [--max-points 400] [--out benchmarks/tune.md]
+    python benchmarks/tune_reallogs.py [--workers 2] [--max-points 400] [--no-timing] [--out benchmarks/tune.md]
 """
 
 from __future__ import annotations
@@ -33,9 +33,12 @@ from mavnav.logs.importers import import_log  # noqa: E402
 DATA = ROOT.parent / "shared" / "data"
 LOGS = {"ap": "ardupilot/uob-2023-07-06_10-12-18.bin", "px4": "px4/sample_log_small.ulg",
         "px4esc": "px4/esc_status_log.ulg"}
-# the accelerometer's noise as a floor (a density) plus a scale on its measured vibration
-# (estimator/vibration.py): the scale is what should carry from one vehicle to another
-PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_MAG_*,EKF_VIBE_ACC"
+# Fitted: the accelerometer's noise as a floor (a density) plus a scale on its measured vibration
+# (estimator/vibration.py), the scale being what should carry from one vehicle to another; the
+# gyro's; GPS (floored, below) and the baro. The heading σ is held at the published 0.3 rad:
+# fitted as white noise it falls to 0.01-0.05 rad and the yaw against the reference gets worse on
+# both flights (tune.md, round 1). Fitting Q alone (round 3) drives the fixed σ to ~0.
+PARAMS = "EKF_ACC_*,EKF_GYR_*,EKF_GPS_*,EKF_BARO_SIG,EKF_VIBE_ACC"
 # starting point: PX4 ekf2's published defaults (config/noise/ekf2-defaults.toml), not a log's
 START = "ekf2-defaults"
 # ArduPilot floors its GPS R at EK3_POSNE_M_NSE (0.5 m): fixes agree to cm with each other while
@@ -116,18 +119,21 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--max-points", type=int, default=400)
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--no-timing", action="store_true", help="skip the third (timing) run")
     args = parser.parse_args()
     if not DATA.is_dir():
         print(f"error: {DATA} is absent", file=sys.stderr)
         return 1
     lines = header("Tuning on the shared real logs (`mavnav tune`)",
-                   f"python benchmarks/tune_reallogs.py --workers {args.workers} --max-points {args.max_points}")
+                   f"python benchmarks/tune_reallogs.py --workers {args.workers} --max-points {args.max_points}"
+                   + (" --no-timing" if args.no_timing else ""))
     lines += [
         "Each preset is fitted on its training log(s) by maximising the innovation log-likelihood "
         "(README, \"Tuning from flight logs\") and scored on every log, its holdouts included, against that log's "
-        "reference (the autopilot's own EKF, `mavnav compare --align start`), before (default preset "
-        "`allan-density`) → after (tuned). Logs imported with `mavnav import`; the PX4 esc log's IMU is "
-        "logged at 8.6 Hz, too slow to propagate in flight (../shared/data/README.md): it is a holdout for "
+        "reference (the autopilot's own EKF, `mavnav compare --align start`), before (the starting preset "
+        f"`{START}`) → after (tuned); the last table has the config's default `allan-density` too. Logs "
+        "imported with `mavnav import`; the PX4 esc log's IMU is logged at 8.6 Hz, too slow to propagate "
+        "in flight (../shared/data/README.md): it is a holdout for "
         "honesty, not a fair test.", ""]
     with tempfile.TemporaryDirectory(prefix="mavnav-tune-") as tmp_name:
         tmp = Path(tmp_name)
@@ -135,7 +141,7 @@ def main() -> int:
         for key, rel in LOGS.items():
             paths[key] = tmp / f"{key}.tlog"
             import_log(DATA / rel, paths[key])
-        for run in RUNS:
+        for run in RUNS[:2] if args.no_timing else RUNS:
             report, wall, command = tune(paths, run, args.workers, args.max_points, tmp)
             lines += [f"## {run[0]}", "", f"`{command[0]}`  ", f"Wall clock: {wall / 60:.1f} min "
                       f"({args.workers} workers)" + (f"; preset `config/noise/{run[3]}.toml`" if run[3] else ""),

@@ -98,3 +98,18 @@ def test_the_pipeline_widens_q_by_the_measured_vibration_only_when_on():
     assert shaking_on > 1.3 * shaking_off
     # model thesis has no front end and keeps the thesis's fixed Q
     assert velocity_variance_after(1.0, 1.0, "thesis") == velocity_variance_after(0.0, 1.0, "thesis")
+
+
+def test_the_published_presets_load_as_their_sources_say():
+    """ekf2/EKF3 defaults are per-step σ at 10 / 12 ms: a density σ·√dt, so at the step's own rate the
+    loader gives back the published σ (0.35 m/s², 0.015 rad/s)."""
+    from mavnav.config import load_preset
+    from mavnav.paths import packaged_config_dir
+
+    for name, step_s in (("ekf2-defaults", 0.010), ("ekf3-defaults", 0.012)):
+        p = load_preset(packaged_config_dir() / "noise" / f"{name}.toml", 1.0 / step_s)
+        assert p.accel_sigma_m_s2 == pytest.approx((0.35,) * 3, rel=1e-3)
+        assert p.gyro_sigma_rad_s == pytest.approx((0.015,) * 3, rel=1e-3)
+        assert p.gyro_bias_rw == pytest.approx(1e-3 * math.sqrt(step_s), rel=1e-3)
+        assert p.accel_bias_rw == pytest.approx(3e-3 * math.sqrt(step_s), rel=1e-3)
+        assert p.accel_vibe_scale == 0.0          # published: no vibration term
