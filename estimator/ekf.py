@@ -55,6 +55,7 @@ class Ekf(EkfResets, EkfOutputs):
         self.x[6] = 1.0
         self.P = np.eye(n)
         self.initialized = False
+        self.present = None          # (x, gyro) at the present time from an output predictor (ekf_outputs.py)
         self.reset_counter = 0
         self.failure_resets = 0      # divergence and GPS gate-timeout resets, not a sonar height re-admission
         self.rejected = {"imu": 0, "gps_pos": 0, "gps_vel": 0, "sonar": 0, "baro": 0, "mag": 0, "mag_decl": 0}
@@ -90,6 +91,7 @@ class Ekf(EkfResets, EkfOutputs):
             x[10:13], x[13:16] = gyro_bias, accel_bias
         self.x, self.P = x, self._initial_covariance(x, sigmas)
         self._sigmas = sigmas
+        self.present = None
         self.initialized = True
         self._last_good_x = self.x.copy()
         self._refused.clear()

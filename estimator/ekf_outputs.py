@@ -11,33 +11,46 @@ from mavnav.estimator.state import POS, QUAT, VEL
 
 
 class EkfOutputs:
-    """Read-only views of the Ekf's x and P, in the frames and units their names say."""
+    """Read-only views of the Ekf's x and P, in the frames and units their names say.
+
+    With delayed-horizon fusion (mavnav/fusion_horizon.py) the filter's x is ``delay`` old and
+    ``present`` holds ``(x at the present time, the latest gyro rad/s)`` from the output
+    predictor; the outputs describe that present state. ``present`` is None otherwise.
+    """
+
+    def output_state(self) -> np.ndarray:
+        """The state the outputs describe (one read: another thread may replace it): the present
+        one when an output predictor set it, else x itself. Do not modify it."""
+        present = self.present
+        return self.x if present is None else present[0]
 
     @property
     def position_ned(self) -> np.ndarray:
-        return self.x[POS].copy()
+        return self.output_state()[POS].copy()
 
     @property
     def velocity_ned(self) -> np.ndarray:
-        return self.x[VEL].copy()
+        return self.output_state()[VEL].copy()
 
     @property
     def quaternion(self) -> np.ndarray:
-        return self.x[QUAT].copy()
+        return self.output_state()[QUAT].copy()
 
     @property
     def euler(self) -> np.ndarray:
-        return euler_from_quat(self.x[QUAT])
+        return euler_from_quat(self.output_state()[QUAT])
 
     @property
     def body_rate_frd(self) -> np.ndarray:
         """Last gyro reading less the estimated bias, rad/s."""
-        gyro = np.array(self._gyro)
+        present = self.present
+        gyro = np.array(self._gyro if present is None else present[1])
         return gyro - self.x[10:13] if self.layout.has_bias else gyro
 
     def pose_covariance(self) -> np.ndarray:
-        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
-        return covariance.pose_covariance(self.x, self.P)
+        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q (of the output's
+        attitude; the covariance is the filter's, ``delay`` old with delayed-horizon fusion, as ekf2 reports)."""
+        return covariance.pose_covariance(self.output_state(), self.P)
 
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""

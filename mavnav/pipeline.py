@@ -53,10 +53,15 @@ Policy (the thesis's, extended for model ``bias``):
   velocity σ at ``SAT_VEL_RATE_M_S2`` per second of it (position σ as its integral), up to caps —
   so that the GPS and magnetometer updates after it pull the state back within seconds instead
   of being refused by the gate while the estimate diverges.
-- GPS latency: with ``gps_delay_compensation`` (model ``bias``) each fix is fused against the
-  filter's state at its valid time (mavnav/state_history.py); otherwise it is fused as it arrives
-  (the thesis's choice). The history restarts whenever the filter resets. A sonar reading
-  (stamped when its ranging started, fused one cycle later) is moved to now the same way.
+- Sensor latency: with ``gps_delay_compensation`` (model ``bias``) and ``delayed_horizon`` (the
+  default) the filter runs ``horizon_delay_s`` behind the present and fuses every measurement
+  (GPS, sonar, magnetometer, barometer) at its valid time, against the state and covariance of
+  that time, and an output predictor carries the state to the present for the outputs
+  (mavnav/fusion_horizon.py, as ekf2 does). Without ``delayed_horizon`` each fix is fused against
+  the present state shifted back to its valid time (mavnav/state_history.py, the
+  measurement-shift form; the history restarts whenever the filter resets; a sonar reading,
+  stamped when its ranging started, is moved to now the same way). Without
+  ``gps_delay_compensation`` everything is fused as it arrives (the thesis's choice).
 """
 
 from __future__ import annotations
@@ -76,6 +81,7 @@ from mavnav.estimator.measurements import gps_position, gps_velocity, mag_yaw
 from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.status import FusionStatus
 from mavnav.filter_start import start_state
+from mavnav.fusion_horizon import FusionHorizon
 from mavnav.height_policy import HeightPolicy
 from mavnav.saturation import SaturationCoast, coast_inputs, widen_for_saturation
 from mavnav.state_history import StateHistory
@@ -97,6 +103,12 @@ class PipelineOptions:
     gps_delay_compensation: bool = False   # fuse fixes against the state at their valid time
     gps_history_s: float = 1.0             # how far back that state is kept (≥ the GPS latency)
     filter_rate_hz: float = DEFAULT_FILTER_RATE_HZ   # model bias: EKF predict rate (IMU front end)
+    # model bias with gps_delay_compensation: the filter runs horizon_delay_s behind the present and
+    # fuses each measurement at its valid time (mavnav/fusion_horizon.py); False: the measurement-shift form
+    delayed_horizon: bool = True
+    horizon_delay_s: float = 0.1           # the largest sensor delay (gps.latency_ms, sonar.ranging_time_ms...)
+    mag_delay_s: float = 0.0               # magnetometer sample age at its IMU sample's stamp
+    baro_delay_s: float = 0.0              # barometer sample age at its IMU sample's stamp
 
 
 @dataclass
@@ -143,6 +155,8 @@ class Pipeline:
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
         self._saturation = SaturationCoast()
         self._clipped = False         # a saturated sample since the last predict (accel-bias inhibit)
+        self._horizon = FusionHorizon(ekf, round(options.horizon_delay_s * 1e6), self._fuse_buffered) \
+            if self._frontend is not None and options.gps_delay_compensation and options.delayed_horizon else None
 
     @property
     def initialized(self) -> bool:
@@ -204,6 +218,8 @@ class Pipeline:
         if coasting:
             self.stats.imu_saturated += 1
             widen_for_saturation(self.ekf, self._saturation.since_us, sample.t_us, dt)
+        if self._horizon is not None:
+            return                               # fused in the horizon's step, each at its valid time
         if not self.options.gps_delay_compensation:
             self._fuse_pending(sample)
             return
@@ -231,6 +247,9 @@ class Pipeline:
         if d is None:
             return None
         clipped, self._clipped = self._clipped, False
+        if self._horizon is not None:
+            self._buffer_measurements(t_us)
+            return self._horizon.step(d, clipped) == 0
         return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
                                 d.extra_accel_var, clipped).ok
 
@@ -255,50 +274,100 @@ class Pipeline:
         self._sonar.clear()
         self._align.clear()
         self._align_ranges.clear()
+        if self._horizon is not None:
+            self._horizon.start(sample.t_us)
 
     # -- fusion in priority order ----------------------------------------------------------------
     def _fuse_pending(self, sample: ImuSample) -> None:
-        ekf = self.ekf
+        compensate = self.options.gps_delay_compensation
         for fix in self._gps:
-            pos = geodetic_to_ned(self.origin, fix.lat_deg, fix.lon_deg, fix.height_m)
-            shift = self._history.shift_since(fix.t_us) if self.options.gps_delay_compensation else None
-            if shift:
-                pos = pos + shift[0:3]
-            # model bias: the receiver's reported accuracy when it gives one; thesis: its R (4.1)
-            r_pos = gps_position.noise_diag_from_accuracy(fix.h_acc_m, fix.v_acc_m, ekf.params) \
-                if ekf.layout.has_bias else None
-            self._report(ekf.fuse_gps_position(pos, fix.t_us, r_pos))
-            if self.options.use_gps_velocity and ekf.layout.has_bias and fix.speed_m_s is not None:
-                vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
-                if shift:
-                    vel = vel + shift[3:5]
-                r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
-                self._report(ekf.fuse_gps_velocity(vel, fix.t_us, r_vel))
+            self._fuse_fix(fix, self._history.shift_since(fix.t_us) if compensate else None)
         self._gps.clear()
         for r in self._sonar:
-            self._report(self._height.fuse_sonar(r, self.options.gps_delay_compensation))
+            self._report(self._height.fuse_sonar(r, compensate))
         self._sonar.clear()
         t = sample.t_us
         if t >= self._next_mag_us:
             self._next_mag_us = t + round(1e6 / self.options.mag_rate_hz)
-            if sample_checks.mag_ok(sample.mag_gauss):
-                mag = np.array(sample.mag_gauss)
-                scale = 1.0
-                if ekf.layout.has_bias and self._mag_ref is not None:   # model bias: de-weight a disturbed field
-                    scale = mag_yaw.disturbance_scale(*mag_yaw.field_magnitude_and_inclination(mag, ekf.x[6:10]),
-                                                      *self._mag_ref)
-                self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
-            else:
-                self.stats.rejected_inputs += 1
+            self._fuse_mag(sample.mag_gauss, t)
         if t >= self._next_baro_us and self._ref_pressure_pa:
             self._next_baro_us = t + round(1e6 / self.options.baro_rate_hz)
-            if sample_checks.pressure_ok(sample.pressure_pa):
-                status = self._height.on_baro(sample.pressure_pa, t, self._ref_pressure_pa, self._start_height_m,
-                                              self.options.use_baro and ekf.layout.has_bias)
-                if status is not None:
-                    self._report(status)
+            self._fuse_baro(sample.pressure_pa, t)
+
+    def _buffer_measurements(self, t_us: int) -> None:
+        """Delayed horizon: what arrived since the last filter interval waits for its valid time
+        (GPS and sonar are stamped with it; magnetometer and barometer are their IMU sample's
+        stamp less their configured delay), at the same sensor rates as :meth:`_fuse_pending`."""
+        horizon, o = self._horizon, self.options
+        for fix in self._gps:
+            horizon.add("gps", fix.t_us, fix)
+        self._gps.clear()
+        for r in self._sonar:
+            horizon.add("sonar", r.t_us, r)
+        self._sonar.clear()
+        sample = self._last_imu      # a bad value is counted as it arrives, never buffered
+        if t_us >= self._next_mag_us:
+            self._next_mag_us = t_us + round(1e6 / o.mag_rate_hz)
+            if sample_checks.mag_ok(sample.mag_gauss):
+                horizon.add("mag", t_us - round(o.mag_delay_s * 1e6), sample.mag_gauss)
             else:
-                self.stats.rejected_inputs += 1  # a negative pressure has no ISA height (a complex one)
+                self.stats.rejected_inputs += 1
+        if t_us >= self._next_baro_us and self._ref_pressure_pa:
+            self._next_baro_us = t_us + round(1e6 / o.baro_rate_hz)
+            if sample_checks.pressure_ok(sample.pressure_pa):
+                horizon.add("baro", t_us - round(o.baro_delay_s * 1e6), sample.pressure_pa)
+            else:
+                self.stats.rejected_inputs += 1
+
+    def _fuse_buffered(self, sensor: str, t_us: int, payload) -> None:
+        """One measurement from the horizon's buffers, the filter now at its valid time ``t_us``."""
+        if sensor == "gps":
+            self._fuse_fix(payload, None)
+        elif sensor == "sonar":
+            self._report(self._height.fuse_sonar(payload, False))
+        elif sensor == "mag":
+            self._fuse_mag(payload, t_us)
+        else:
+            self._fuse_baro(payload, t_us)
+
+    def _fuse_fix(self, fix: GpsFix, shift: list[float] | None) -> None:
+        """Position, then RMC velocity (model bias); ``shift``: the measurement-shift form's (state_history.py)."""
+        ekf = self.ekf
+        pos = geodetic_to_ned(self.origin, fix.lat_deg, fix.lon_deg, fix.height_m)
+        if shift:
+            pos = pos + shift[0:3]
+        # model bias: the receiver's reported accuracy when it gives one; thesis: its R (4.1)
+        r_pos = gps_position.noise_diag_from_accuracy(fix.h_acc_m, fix.v_acc_m, ekf.params) \
+            if ekf.layout.has_bias else None
+        self._report(ekf.fuse_gps_position(pos, fix.t_us, r_pos))
+        if self.options.use_gps_velocity and ekf.layout.has_bias and fix.speed_m_s is not None:
+            vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
+            if shift:
+                vel = vel + shift[3:5]
+            r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
+            self._report(ekf.fuse_gps_velocity(vel, fix.t_us, r_vel))
+
+    def _fuse_mag(self, mag_gauss, t: int) -> None:
+        ekf = self.ekf
+        if sample_checks.mag_ok(mag_gauss):
+            mag = np.array(mag_gauss)
+            scale = 1.0
+            if ekf.layout.has_bias and self._mag_ref is not None:   # model bias: de-weight a disturbed field
+                scale = mag_yaw.disturbance_scale(*mag_yaw.field_magnitude_and_inclination(mag, ekf.x[6:10]),
+                                                  *self._mag_ref)
+            self._report(ekf.fuse_mag(mag, self.options.declination_rad, t, scale))
+        else:
+            self.stats.rejected_inputs += 1
+
+    def _fuse_baro(self, pressure_pa, t: int) -> None:
+        ekf = self.ekf
+        if sample_checks.pressure_ok(pressure_pa):
+            status = self._height.on_baro(pressure_pa, t, self._ref_pressure_pa, self._start_height_m,
+                                          self.options.use_baro and ekf.layout.has_bias)
+            if status is not None:
+                self._report(status)
+        else:
+            self.stats.rejected_inputs += 1  # a negative pressure has no ISA height (a complex one)
 
     def _report(self, status: FusionStatus) -> None:
         self.stats.statuses[status.sensor] = status

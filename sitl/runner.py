@@ -107,7 +107,7 @@ def sample_errors(ekf, world: World, errors: ErrorLog, truth=None) -> None:
     if not ekf.initialized:
         return
     truth = truth or world.truth()
-    x = ekf.x                                  # one read: another thread may replace it (--realtime)
+    x = ekf.output_state()                     # one read: another thread may replace it (--realtime)
     est = euler_from_quat(x[6:10])
     tru = euler_from_quat(truth.quat)
     errors.append(truth.t_s, x[0:3] - truth.pos_ned, x[3:6] - truth.vel_ned,

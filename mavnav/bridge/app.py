@@ -58,7 +58,16 @@ def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
                                          declination_fn=declination_fn if e.declination_from_wmm else None,
                                          gps_delay_compensation=e.gps_delay_compensation and e.model == "bias",
                                          gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms),
-                                         filter_rate_hz=e.filter_rate_hz))
+                                         filter_rate_hz=e.filter_rate_hz, delayed_horizon=e.delayed_horizon,
+                                         horizon_delay_s=horizon_delay_s(config),
+                                         mag_delay_s=e.mag_delay_ms / 1e3, baro_delay_s=e.baro_delay_ms / 1e3))
+
+
+def horizon_delay_s(config: Config) -> float:
+    """How far behind the present the filter runs with delayed-horizon fusion, s: the largest sensor
+    delay (GPS latency, sonar ranging time: a reading is stamped when its ranging starts)."""
+    e = config.estimator
+    return max(config.gps.latency_ms, config.sonar.ranging_time_ms, e.mag_delay_ms, e.baro_delay_ms) / 1e3
 
 
 def build_codec(config: Config, persist: bool = True) -> Codec:

@@ -29,11 +29,14 @@ def truth(t_s: float) -> tuple[float, float, float]:
     return p, v, ACCEL_N
 
 
-def fly(compensate: bool) -> tuple[list, np.ndarray]:
-    """Noise-free flight: ``(t_s, status)`` of every GPS fusion, and ``[t_s, north error m, m/s]`` rows."""
+def fly(compensate: bool | str) -> tuple[list, np.ndarray]:
+    """Noise-free flight: ``(t_s, status)`` of every GPS fusion, and ``[t_s, north error m, m/s]`` rows
+    of the outputs. ``compensate``: False, True (the measurement-shift form) or "horizon"."""
     ekf = Ekf(EkfOptions(model="bias"))
     statuses = []
-    pipe = Pipeline(ekf, PipelineOptions(origin=ORIGIN, gps_delay_compensation=compensate),
+    options = PipelineOptions(origin=ORIGIN, gps_delay_compensation=bool(compensate),
+                              delayed_horizon=compensate == "horizon", horizon_delay_s=LATENCY_US / 1e6)
+    pipe = Pipeline(ekf, options,
                     on_status=lambda s: statuses.append((s.t_us / 1e6, s)) if s.sensor.startswith("gps") else None)
     period_us = 1e6 / RATE_HZ
     next_fix_us = 0
@@ -50,7 +53,8 @@ def fly(compensate: bool) -> tuple[list, np.ndarray]:
         pipe.on_imu(ImuSample(t_us, (0.0, 0.0, 0.0), (a, 0.0, -G), (0.2, 0.0, 0.4), 101325.0, 25.0, 5.0))
         if ekf.initialized and k % 82 == 41:
             p, v, _ = truth(t_us / 1e6)
-            errors.append((t_us / 1e6, ekf.x[0] - p, ekf.x[3] - v))
+            x = ekf.output_state()
+            errors.append((t_us / 1e6, x[0] - p, x[3] - v))
     return statuses, np.array(errors)
 
 
@@ -64,7 +68,7 @@ def between(errors: np.ndarray, t0: float, t1: float) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def flights():
-    return {compensate: fly(compensate) for compensate in (False, True)}
+    return {compensate: fly(compensate) for compensate in (False, True, "horizon")}
 
 
 CRUISE = (REST_S + ACCEL_S + 2.0, 99.0)
@@ -79,8 +83,9 @@ def test_without_compensation_the_estimate_lags_behind_the_vehicle(flights):
     assert between(errors, *ACCELERATING)[:, 2].mean() < -0.05
 
 
-def test_with_compensation_the_estimate_is_where_the_vehicle_is(flights):
-    statuses, errors = flights[True]
+@pytest.mark.parametrize("form", [True, "horizon"])
+def test_with_compensation_the_estimate_is_where_the_vehicle_is(flights, form):
+    statuses, errors = flights[form]
     assert abs(between(errors, *CRUISE)[:, 1]).max() < 0.05
     assert abs(between(errors, *ACCELERATING)[:, 2]).max() < 0.02
     for sensor in ("gps_pos", "gps_vel"):
@@ -137,3 +142,5 @@ def test_a_position_reset_does_not_leak_into_the_shift_of_later_fixes():
     after = [s for t, s in statuses if t > resets[0]]
     assert after and all(s.fused and abs(s.innovation[0]) < 1.0 for s in after)
     assert ekf.reset_counter == 1 and abs(ekf.x[0] - 50.0) < 1.0
+    # delayed horizon (the default): the outputs jumped with the filter, the counter says so
+    assert pipe.options.delayed_horizon and abs(ekf.position_ned[0] - 50.0) < 1.0

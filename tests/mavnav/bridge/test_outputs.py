@@ -65,6 +65,7 @@ def test_velocity_is_sent_in_the_body_frame(gcs_and_bridge):
     ekf.x = ekf.x.copy()
     ekf.x[3:6] = [1.0, 0.0, 0.0]                                      # north at 1 m/s
     ekf.x[6:10] = quat_from_euler(0.0, 0.0, math.pi / 2)              # facing east
+    ekf.present = None                      # the outputs read x itself, not the output predictor's present
     from mavnav.bridge import messages
     msg = messages.odometry(ekf, 0, 20, 3, 50)
     np.testing.assert_allclose([msg.vx, msg.vy, msg.vz], [0.0, -1.0, 0.0], atol=1e-6)   # north is body left
