@@ -160,7 +160,9 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     options = EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion or "heading")
     ekf = Ekf(options, params)
     compensate = model == "bias" if delay_compensation is None else delay_compensation
-    pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate))
+    # delayed horizon (the default form): the filter runs the scenario's GPS latency behind (at least the sonar's 0.1 s)
+    pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate,
+                                         horizon_delay_s=max(0.1, gps_errors.latency_s)))
     gi = si = 0
     rows = []
     every = round(RATE_HZ / 10)
