@@ -10,9 +10,10 @@ from mavnav.sitl.runner import SitlOptions, SitlRun
 from tests.mavnav.bridge.harness import config_copy
 
 
-def fly(tmp_path, estimator_lines: str) -> dict:
-    config = load_config(config_copy(tmp_path, {"gps_delay_compensation = true": estimator_lines}))
-    assert config.gps.latency_ms == 100.0
+def fly(tmp_path, compensate: bool) -> dict:
+    replace = {} if compensate else {"gps_delay_compensation = true": "gps_delay_compensation = false"}
+    config = load_config(config_copy(tmp_path, replace))
+    assert config.gps.latency_ms == 100.0 and config.estimator.delayed_horizon
     sim = SitlRun(config, SitlOptions("circle", 32.0, 0.0, 2, gcs="", status=False))
     try:
         return sim.run()
@@ -21,8 +22,8 @@ def fly(tmp_path, estimator_lines: str) -> dict:
 
 
 def test_a_late_gps_costs_less_with_the_delayed_horizon(tmp_path):
-    horizon = fly(tmp_path / "a", "gps_delay_compensation = true\ndelayed_horizon = true")
-    arriving = fly(tmp_path / "b", "gps_delay_compensation = false")
+    horizon = fly(tmp_path / "a", True)
+    arriving = fly(tmp_path / "b", False)
     for key in ("horizontal position m", "velocity m/s", "yaw deg"):
         assert horizon[key][0] < arriving[key][0], (key, horizon[key], arriving[key])
     assert horizon["velocity m/s"][0] < 0.7 * arriving["velocity m/s"][0]
