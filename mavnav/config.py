@@ -107,6 +107,11 @@ class EstimatorConfig:
     baro_delay_ms: float = setting(0.0, min=0.0, max=300.0, unit="ms",
                                    doc="delayed horizon: barometer sample age at its IMU sample's stamp "
                                        "(EKF2_BARO_DELAY)")
+    output_tau_vel_s: float = setting(0.25, min=0.05, max=1.0, unit="s",
+                                      doc="delayed horizon: how fast the present-time output tracks the filter's "
+                                          "velocity (EKF2_TAU_VEL); smaller tracks tighter, larger is smoother")
+    output_tau_pos_s: float = setting(0.25, min=0.1, max=1.0, unit="s",
+                                      doc="delayed horizon: the same for position (EKF2_TAU_POS)")
     filter_rate_hz: float = setting(204.8, min=10.0, max=819.2, unit="Hz",
                                     doc="model bias: EKF predict rate; the IMU front end accumulates delta angle and "
                                         "velocity (coning, sculling) between predicts")

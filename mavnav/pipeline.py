@@ -109,6 +109,8 @@ class PipelineOptions:
     horizon_delay_s: float = 0.1           # the largest sensor delay (gps.latency_ms, sonar.ranging_time_ms...)
     mag_delay_s: float = 0.0               # magnetometer sample age at its IMU sample's stamp
     baro_delay_s: float = 0.0              # barometer sample age at its IMU sample's stamp
+    output_tau_vel_s: float = 0.25         # output predictor's velocity tracking time constant (EKF2_TAU_VEL)
+    output_tau_pos_s: float = 0.25         # and position (EKF2_TAU_POS)
 
 
 @dataclass
@@ -155,7 +157,8 @@ class Pipeline:
         self._frontend = ImuFrontEnd(options.filter_rate_hz) if ekf.layout.has_bias else None
         self._saturation = SaturationCoast()
         self._clipped = False         # a saturated sample since the last predict (accel-bias inhibit)
-        self._horizon = FusionHorizon(ekf, round(options.horizon_delay_s * 1e6), self._fuse_buffered) \
+        self._horizon = FusionHorizon(ekf, round(options.horizon_delay_s * 1e6), self._fuse_buffered,
+                                      options.output_tau_vel_s, options.output_tau_pos_s) \
             if self._frontend is not None and options.gps_delay_compensation and options.delayed_horizon else None
 
     @property

@@ -60,7 +60,8 @@ def build_pipeline(config: Config, ekf: Ekf, declination_fn=None) -> Pipeline:
                                          gps_history_s=max(1.0, 2e-3 * config.gps.latency_ms),
                                          filter_rate_hz=e.filter_rate_hz, delayed_horizon=e.delayed_horizon,
                                          horizon_delay_s=horizon_delay_s(config),
-                                         mag_delay_s=e.mag_delay_ms / 1e3, baro_delay_s=e.baro_delay_ms / 1e3))
+                                         mag_delay_s=e.mag_delay_ms / 1e3, baro_delay_s=e.baro_delay_ms / 1e3,
+                                         output_tau_vel_s=e.output_tau_vel_s, output_tau_pos_s=e.output_tau_pos_s))
 
 
 def horizon_delay_s(config: Config) -> float:
