@@ -144,12 +144,12 @@ def sonar_samples(truth: TruthArrays, rng: np.random.Generator, e: SonarErrors):
 
 def run_once(name: str, seed: int, model: str, params: FilterParams, update_attitude: bool, gate: bool,
              delay_compensation: bool | None = None, mag_fusion: str | None = None,
-             delayed_horizon: bool = True, output_tau_s: float = 0.25) -> dict:
+             delayed_horizon: bool = False, output_tau_s: float = 0.25) -> dict:
     """One simulated run; returns errors (RMS, max) and NEES per group.
 
     ``delay_compensation`` None: as ``mavnav`` configures it (on for model bias, off for thesis);
-    ``mag_fusion`` None: the filter's default (heading). ``delayed_horizon`` False: the
-    measurement-shift form of delay compensation instead (benchmarks/delayed_horizon.py).
+    ``mag_fusion`` None: the filter's default (heading). ``delayed_horizon``: delayed-horizon
+    fusion instead of the measurement-shift form (the default; benchmarks/delayed_horizon.py).
     """
     truth = truth_arrays(name)
     field, declination = earth()
@@ -162,7 +162,7 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     options = EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion or "heading")
     ekf = Ekf(options, params)
     compensate = model == "bias" if delay_compensation is None else delay_compensation
-    # delayed horizon (the default form): the filter runs the scenario's GPS latency behind (at least the sonar's 0.1 s)
+    # delayed horizon (an option): the filter runs the scenario's GPS latency behind (at least the sonar's 0.1 s)
     pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate,
                                          delayed_horizon=delayed_horizon, output_tau_vel_s=output_tau_s,
                                          output_tau_pos_s=output_tau_s,

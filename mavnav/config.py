@@ -98,9 +98,10 @@ class EstimatorConfig:
     baro_rate_hz: float = setting(10.0, min=0.1, max=819.2, unit="Hz")
     gps_delay_compensation: bool = setting(True, doc="model bias: fuse each fix against the state at its valid "
                                                      "time (gps.latency_ms before arrival); thesis: always off")
-    delayed_horizon: bool = setting(True, doc="with gps_delay_compensation: run the filter the largest sensor delay "
-                                              "behind and fuse each measurement at its valid time, outputs predicted "
-                                              "to the present (ekf2's form); false: shift fixes to now instead")
+    delayed_horizon: bool = setting(False, doc="with gps_delay_compensation: run the filter the largest sensor delay "
+                                               "behind and fuse each measurement at its valid time, outputs predicted "
+                                               "to the present (ekf2's form); false: shift fixes to now (the default: "
+                                               "it measured better in SITL, benchmarks/delayed_horizon.md)")
     mag_delay_ms: float = setting(0.0, min=0.0, max=300.0, unit="ms",
                                   doc="delayed horizon: magnetometer sample age at its IMU sample's stamp "
                                       "(EKF2_MAG_DELAY)")

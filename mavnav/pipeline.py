@@ -53,12 +53,12 @@ Policy (the thesis's, extended for model ``bias``):
   velocity σ at ``SAT_VEL_RATE_M_S2`` per second of it (position σ as its integral), up to caps —
   so that the GPS and magnetometer updates after it pull the state back within seconds instead
   of being refused by the gate while the estimate diverges.
-- Sensor latency: with ``gps_delay_compensation`` (model ``bias``) and ``delayed_horizon`` (the
-  default) the filter runs ``horizon_delay_s`` behind the present and fuses every measurement
-  (GPS, sonar, magnetometer, barometer) at its valid time, against the state and covariance of
-  that time, and an output predictor carries the state to the present for the outputs
-  (mavnav/fusion_horizon.py, as ekf2 does). Without ``delayed_horizon`` each fix is fused against
-  the present state shifted back to its valid time (mavnav/state_history.py, the
+- Sensor latency: with ``gps_delay_compensation`` (model ``bias``) and ``delayed_horizon`` the
+  filter runs ``horizon_delay_s`` behind the present and fuses every measurement (GPS, sonar,
+  magnetometer, barometer) at its valid time, against the state and covariance of that time, and
+  an output predictor carries the state to the present for the outputs (mavnav/fusion_horizon.py,
+  as ekf2 does). Without ``delayed_horizon`` (the default) each fix is fused against the present
+  state shifted back to its valid time (mavnav/state_history.py, the
   measurement-shift form; the history restarts whenever the filter resets; a sonar reading,
   stamped when its ranging started, is moved to now the same way). Without
   ``gps_delay_compensation`` everything is fused as it arrives (the thesis's choice).
@@ -105,7 +105,7 @@ class PipelineOptions:
     filter_rate_hz: float = DEFAULT_FILTER_RATE_HZ   # model bias: EKF predict rate (IMU front end)
     # model bias with gps_delay_compensation: the filter runs horizon_delay_s behind the present and
     # fuses each measurement at its valid time (mavnav/fusion_horizon.py); False: the measurement-shift form
-    delayed_horizon: bool = True
+    delayed_horizon: bool = False
     horizon_delay_s: float = 0.1           # the largest sensor delay (gps.latency_ms, sonar.ranging_time_ms...)
     mag_delay_s: float = 0.0               # magnetometer sample age at its IMU sample's stamp
     baro_delay_s: float = 0.0              # barometer sample age at its IMU sample's stamp

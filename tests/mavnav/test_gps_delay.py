@@ -120,12 +120,13 @@ def test_history_keeps_only_its_span():
     assert h.shift_since(9_999_000 - 100_000) == [0.0] * 6     # far beyond the span: trimmed
 
 
-def test_a_position_reset_does_not_leak_into_the_shift_of_later_fixes():
+@pytest.mark.parametrize("horizon", [False, True])
+def test_a_position_reset_does_not_leak_into_the_shift_of_later_fixes(horizon):
     """GPS re-appears 50 m away for good: after the gate-timeout reset the fixes fuse normally (the
     reset jump is a correction, not motion: it must not enter the shift of a fix valid before it)."""
     ekf = Ekf(EkfOptions(model="bias"))
     statuses = []
-    pipe = Pipeline(ekf, PipelineOptions(origin=ORIGIN, gps_delay_compensation=True),
+    pipe = Pipeline(ekf, PipelineOptions(origin=ORIGIN, gps_delay_compensation=True, delayed_horizon=horizon),
                     on_status=lambda s: statuses.append((s.t_us / 1e6, s)) if s.sensor == "gps_pos" else None)
     period_us = 1e6 / RATE_HZ
     next_fix_us = 0
@@ -142,5 +143,5 @@ def test_a_position_reset_does_not_leak_into_the_shift_of_later_fixes():
     after = [s for t, s in statuses if t > resets[0]]
     assert after and all(s.fused and abs(s.innovation[0]) < 1.0 for s in after)
     assert ekf.reset_counter == 1 and abs(ekf.x[0] - 50.0) < 1.0
-    # delayed horizon (the default): the outputs jumped with the filter, the counter says so
-    assert pipe.options.delayed_horizon and abs(ekf.position_ned[0] - 50.0) < 1.0
+    # and the outputs jumped with the filter (delayed horizon: the output predictor's present)
+    assert abs(ekf.position_ned[0] - 50.0) < 1.0
