@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from mavnav.estimator.imu_rate import MAX_ROTATION_PER_SAMPLE_RAD
 
 DEFAULT_FILTER_RATE_HZ = 204.8
@@ -126,6 +128,123 @@ class ImuFrontEnd:
         if self._dt + 0.5 * dt_s < self.filter_period_s:
             return None
         return self._emit(t_us)
+
+    def add_block(self, t_us, gyro_rad_s, accel_m_s2, dt_s) -> tuple[list[int], list[DeltaImu]] | None:
+        """:meth:`add` over a block of sensor-rate samples at once (replay: the per-sample Python is
+        the cost there, not the arithmetic).
+
+        Parameters
+        ----------
+        t_us : (N,) int, sample times, µs
+        gyro_rad_s, accel_m_s2 : (N, 3) float64, body rate (rad/s) and specific force (m/s²), FRD
+        dt_s : (N,) float64, each sample's interval, s
+
+        Returns
+        -------
+        ``(indices, deltas)``: the sample index at which each DeltaImu is emitted, in order, and the
+        DeltaImu :meth:`add` would have returned there; the partial interval at the end is kept,
+        so blocks and single samples can follow each other. None, with nothing changed, when the
+        block is not for this path: a sample as slow as the filter rate (its own path), or the
+        rate warning would be given within it (the caller then feeds :meth:`add` one by one).
+
+        Every value is the same IEEE operation, in the same order, as in :meth:`add`, done on the
+        column of every interval at once (interval k's j-th sample with all the others' j-th), so
+        the deltas are bit-identical (tests/estimator/test_imu_frontend_block.py).
+        """
+        t_us = np.asarray(t_us)
+        g = np.asarray(gyro_rad_s, dtype=np.float64)
+        f = np.asarray(accel_m_s2, dtype=np.float64)
+        dts = np.asarray(dt_s, dtype=np.float64)
+        n = len(dts)
+        if n == 0:
+            return [], []
+        period = self.filter_period_s
+        if np.any(dts >= 0.5 * period) or not self._judge_rate_block(g, dts, dry_run=True):
+            return None
+        # interval ends: the one sequential test, on plain floats (as add's self._dt accumulates)
+        ends, acc = [], self._dt
+        for k, d in enumerate(dts.tolist()):
+            acc += d
+            if acc + 0.5 * d >= period:
+                ends.append(k)
+                acc = 0.0
+        self._judge_rate_block(g, dts, dry_run=False)
+        starts = [0] + [e + 1 for e in ends]
+        bounds = list(zip(starts, ends + [n - 1], strict=True))
+        if bounds[-1][0] > n - 1:
+            bounds.pop()                 # the block ended exactly on an interval's end
+        deltas = self._integrate_intervals(t_us, g * dts[:, None], f * dts[:, None], dts, bounds, len(ends))
+        last = n - 1
+        self._prev_sample = (tuple(g[last].tolist()), tuple(f[last].tolist()))
+        return ends, deltas
+
+    def _integrate_intervals(self, t_us, dth, dvel, dts, bounds, complete: int) -> list[DeltaImu]:
+        """Savage's sums over every interval of ``bounds`` (first and last inclusive sample index)
+        at once; the first continues this front end's partial sums, the last (beyond ``complete``
+        ones) is left in them. ``dth``/``dvel``: (N, 3) gyro·dt and force·dt, add's tx… and vx…"""
+        m = len(bounds)
+        first = np.array([b[0] for b in bounds])
+        size = np.array([b[1] - b[0] + 1 for b in bounds])
+        state = {name: np.zeros((m, 3)) for name in ("alpha", "beta", "upsilon", "scul", "p", "q")}
+        dt_sum, count = np.zeros(m), np.zeros(m, dtype=np.int64)
+        for name, attr in (("alpha", "_alpha"), ("beta", "_beta"), ("upsilon", "_upsilon"), ("scul", "_scul"),
+                           ("p", "_dth_prev"), ("q", "_dv_prev")):
+            state[name][0] = getattr(self, attr)
+        dt_sum[0], count[0] = self._dt, self._n
+        a, b, u, s, p, q = (state[k] for k in ("alpha", "beta", "upsilon", "scul", "p", "q"))
+        for j in range(int(size.max())):
+            rows = np.nonzero(size > j)[0]
+            idx = first[rows] + j
+            tx, ty, tz = dth[idx, 0], dth[idx, 1], dth[idx, 2]
+            vx, vy, vz = dvel[idx, 0], dvel[idx, 1], dvel[idx, 2]
+            a0, a1, a2 = a[rows, 0], a[rows, 1], a[rows, 2]
+            u0, u1, u2 = u[rows, 0], u[rows, 1], u[rows, 2]
+            c0, c1, c2 = a0 + p[rows, 0] / 6.0, a1 + p[rows, 1] / 6.0, a2 + p[rows, 2] / 6.0
+            d0, d1, d2 = u0 + q[rows, 0] / 6.0, u1 + q[rows, 1] / 6.0, u2 + q[rows, 2] / 6.0
+            b[rows, 0] = b[rows, 0] + 0.5 * (c1 * tz - c2 * ty)
+            b[rows, 1] = b[rows, 1] + 0.5 * (c2 * tx - c0 * tz)
+            b[rows, 2] = b[rows, 2] + 0.5 * (c0 * ty - c1 * tx)
+            s[rows, 0] = s[rows, 0] + 0.5 * ((c1 * vz - c2 * vy) + (d1 * tz - d2 * ty))
+            s[rows, 1] = s[rows, 1] + 0.5 * ((c2 * vx - c0 * vz) + (d2 * tx - d0 * tz))
+            s[rows, 2] = s[rows, 2] + 0.5 * ((c0 * vy - c1 * vx) + (d0 * ty - d1 * tx))
+            a[rows, 0], a[rows, 1], a[rows, 2] = a0 + tx, a1 + ty, a2 + tz
+            u[rows, 0], u[rows, 1], u[rows, 2] = u0 + vx, u1 + vy, u2 + vz
+            p[rows], q[rows] = dth[idx], dvel[idx]
+            dt_sum[rows] = dt_sum[rows] + dts[idx]
+            count[rows] += 1
+        if complete < m:                 # the partial interval at the end carries on
+            k = m - 1
+            self._alpha, self._beta = tuple(a[k].tolist()), tuple(b[k].tolist())
+            self._upsilon, self._scul = tuple(u[k].tolist()), tuple(s[k].tolist())
+            self._dth_prev, self._dv_prev = tuple(p[k].tolist()), tuple(q[k].tolist())
+            self._dt, self._n = float(dt_sum[k]), int(count[k])
+        else:
+            self.reset()
+        a, b, u, s, dt_sum = a[:complete], b[:complete], u[:complete], s[:complete], dt_sum[:complete]
+        phi = a + b
+        rot = np.stack([a[:, 1] * u[:, 2] - a[:, 2] * u[:, 1], a[:, 2] * u[:, 0] - a[:, 0] * u[:, 2],
+                        a[:, 0] * u[:, 1] - a[:, 1] * u[:, 0]], axis=1)
+        dv = u + 0.5 * rot + s
+        dt_col = dt_sum[:, None]
+        gyro_mean, accel_mean = (phi / dt_col).tolist(), (dv / dt_col).tolist()
+        t_end = t_us[[bounds[k][1] for k in range(complete)]].tolist()
+        return [DeltaImu(t, dt, tuple(w), tuple(fm), c) for t, dt, w, fm, c in
+                zip(t_end, dt_sum.tolist(), gyro_mean, accel_mean, count[:complete].tolist(), strict=True)]
+
+    def _judge_rate_block(self, gyro, dts, dry_run: bool) -> bool:
+        """:meth:`_judge_rate` over a block: False if it would warn within it (``dry_run``: only say
+        so); else the counts move on as the samples one by one would have moved them."""
+        if self._warned:
+            return True
+        fast = np.sqrt(gyro[:, 0] ** 2 + gyro[:, 1] ** 2 + gyro[:, 2] ** 2) * dts > MAX_ROTATION_PER_SAMPLE_RAD
+        seen = self._seen + np.arange(1, len(dts) + 1)
+        fast_count = self._fast + np.cumsum(fast)
+        if np.any((seen >= WARN_AFTER_SAMPLES) & (fast_count > WARN_FRACTION * seen)):
+            return False
+        if not dry_run:
+            self._seen, self._fast = int(seen[-1]), int(fast_count[-1])
+            self._seen_s = float(np.cumsum(np.concatenate(([self._seen_s], dts)))[-1])
+        return True
 
     def _emit(self, t_us: int) -> DeltaImu:
         alpha, upsilon, dt = self._alpha, self._upsilon, self._dt
