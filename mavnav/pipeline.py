@@ -77,6 +77,7 @@ from mavnav.estimator.measurements.gps_velocity import velocity_from_rmc
 from mavnav.estimator.status import FusionStatus
 from mavnav.filter_start import start_state
 from mavnav.height_policy import HeightPolicy
+from mavnav.pipeline_block import ImuBlockRun
 from mavnav.saturation import SaturationCoast, coast_inputs, widen_for_saturation
 from mavnav.state_history import StateHistory
 
@@ -199,6 +200,16 @@ class Pipeline:
         ok = self._predict(sample.t_us, gyro, accel, dt)
         if ok is None:
             return                               # model bias: fusions wait for the end of the filter interval
+        self.after_predict(sample, ok, coasting, dt)
+
+    def imu_block(self, block):
+        """A :class:`mavnav.pipeline_block.ImuBlockRun` that takes ``block``'s samples as
+        :meth:`on_imu` would one by one, or None when a sample of it needs on_imu's own path."""
+        return ImuBlockRun.start(self, block, self._frontend, self._saturation.since_us is None)
+
+    def after_predict(self, sample: ImuSample, ok: bool, coasting: bool, dt: float) -> None:
+        """What follows a predict: the saturation widening, then the fusions (against the state
+        history with delay compensation)."""
         if not ok:
             self.stats.predict_rejected += 1
         if coasting:
@@ -230,6 +241,10 @@ class Pipeline:
             self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
         if d is None:
             return None
+        return self.predict_delta(d)
+
+    def predict_delta(self, d) -> bool:
+        """The filter's predict over one IMU front-end interval (:class:`DeltaImu`); its ``ok``."""
         clipped, self._clipped = self._clipped, False
         return self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
                                 d.extra_accel_var, clipped).ok

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from mavnav.drivers.samples import GpsFix, ImuSample
 from mavnav.estimator.input_checks import ACCEL_LIMIT_M_S2, GYRO_LIMIT_RAD_S
 
@@ -36,6 +38,13 @@ def motion_ok(sample: ImuSample) -> bool:
     g, a = GYRO_LIMIT_RAD_S, ACCEL_LIMIT_M_S2
     return (-g <= gx <= g and -g <= gy <= g and -g <= gz <= g
             and -a <= ax <= a and -a <= ay <= a and -a <= az <= a)
+
+
+def motion_ok_block(gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray) -> bool:
+    """:func:`motion_ok` of every row of (N, 3) gyro (rad/s) and accelerometer (m/s²) arrays
+    (the same comparisons: NaN and ±inf fail them)."""
+    g, a = GYRO_LIMIT_RAD_S, ACCEL_LIMIT_M_S2
+    return bool(np.all((-g <= gyro_rad_s) & (gyro_rad_s <= g)) and np.all((-a <= accel_m_s2) & (accel_m_s2 <= a)))
 
 
 def mag_ok(mag_gauss) -> bool:

@@ -178,9 +178,14 @@ class Bridge:
         self.health.imu_sample(sample.saturated, sample.t_us)
         started = self.ekf.initialized
         self.pipeline.on_imu(sample)
-        now = sample.t_us
         if not started and self.ekf.initialized:
             self._announce_start()
+        self.imu_outputs(sample)
+
+    def imu_outputs(self, sample: ImuSample) -> None:
+        """The outputs due at ``sample`` (HIGHRES_IMU, ODOMETRY, ATTITUDE_QUATERNION), after the
+        pipeline has taken it; a replay of a block calls it for the samples :meth:`next_output_us` names."""
+        now = sample.t_us
         raw_rate = self.rates["raw_imu_rate_hz"]
         if raw_rate > 0 and self._due("raw_imu", now, raw_rate):
             self.send(messages.highres_imu(sample))
@@ -191,6 +196,12 @@ class Bridge:
             self.send(messages.odometry(self.ekf, now, self.options.frame_id, self.options.estimator_type, quality))
         if self.rates["attitude_rate_hz"] > 0 and self._due("attitude", now, self.rates["attitude_rate_hz"]):
             self.send(messages.attitude_quaternion(self.ekf, convert.time_boot_ms(now)))
+
+    def next_output_us(self) -> int:
+        """The earliest sample time at which :meth:`imu_outputs` has something to send."""
+        names = [name for name, rate in (("raw_imu", "raw_imu_rate_hz"), ("odometry", "odometry_rate_hz"),
+                                         ("attitude", "attitude_rate_hz")) if self.rates[rate] > 0]
+        return min((self._next[name] for name in names), default=2**63 - 1)
 
     def _announce_start(self) -> None:
         """The filter started: say where, and record the declination used (replay reads it back)."""

@@ -108,6 +108,11 @@ class ParamProbation:
     def catching_up(self) -> bool:
         return self._catch_up is not None
 
+    @property
+    def keeping(self) -> bool:
+        """It keeps or replays samples (a copy on probation, a catch-up): it must see each one."""
+        return self._catch_up is not None or self._snapshot is not None
+
     # -- the bridge's hooks --------------------------------------------------------------------
     def before_change(self) -> None:
         """Call before an accepted change is swapped in."""

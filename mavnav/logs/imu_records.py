@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from mavnav.drivers import adis16407 as chip
 from mavnav.drivers.orientation import rotation_matrix, transpose
 from mavnav.drivers.samples import ImuSample
+from mavnav.logs.imu_block import ImuBlock
 
 _MSG = mavlink2.MAVLink_highres_imu_message
 _TYPES = {"Q": "<u8", "f": "<f4", "H": "<u2", "B": "u1"}
@@ -49,7 +50,11 @@ def imu_samples(payloads: list[bytes], on_adis_grid: list[bool], rotation: str =
     """
     if not payloads:
         return []
-    rec = np.frombuffer(b"".join(payloads), dtype=HIGHRES_IMU_DTYPE)
+    return imu_block(np.frombuffer(b"".join(payloads), dtype=HIGHRES_IMU_DTYPE), on_adis_grid, rotation).samples()
+
+
+def imu_block(rec: np.ndarray, on_adis_grid, rotation: str = "NONE") -> ImuBlock:
+    """:func:`imu_samples` as arrays: ``rec`` is a structured array of :data:`HIGHRES_IMU_DTYPE`."""
     gyro = _axes(rec, ("xgyro", "ygyro", "zgyro"))
     accel = _axes(rec, ("xacc", "yacc", "zacc"))
     mag = _axes(rec, ("xmag", "ymag", "zmag"))
@@ -80,6 +85,4 @@ def imu_samples(payloads: list[bytes], on_adis_grid: list[bool], rotation: str =
         gyro, accel, mag = np.where(col, g_s, gyro), np.where(col, a_s, accel), np.where(col, m_s, mag)
         pressure, temperature = np.where(grid, p_s, pressure), np.where(grid, t_s, temperature)
         saturated = grid & sat
-    return [ImuSample(t, g, a, m, p, c, 5.0, saturated=s) for t, g, a, m, p, c, s in
-            zip(rec["time_usec"].tolist(), map(tuple, gyro.tolist()), map(tuple, accel.tolist()),
-                map(tuple, mag.tolist()), pressure.tolist(), temperature.tolist(), saturated.tolist(), strict=True)]
+    return ImuBlock(rec["time_usec"].astype(np.int64), gyro, accel, mag, pressure, temperature, saturated)

@@ -1,7 +1,8 @@
 """Replay: run the estimator and bridge over recorded sensors as fast as possible.
 
 Sensor messages are read in file order (the order the live run saw them) and turned back into
-driver samples: HIGHRES_IMU → ImuSample (decoded in blocks: mavnav/logs/imu_records.py),
+driver samples: HIGHRES_IMU → blocks of ImuSample (mavnav/logs/tlog_blocks.py; replayed a
+block at a time where the live path allows it: mavnav/logs/replay_block.py),
 GPS_RAW_INT → GpsFix (validity time from time_usec, arrival time from the tlog stamp),
 DISTANCE_SENSOR → RangeSample. Samples recorded by our own
 component are snapped back onto the ADIS16407's LSB grid (HIGHRES_IMU holds float32), which
@@ -17,39 +18,20 @@ import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from mavnav.bridge.app import build_bridge, wmm_declination
 from mavnav.config import Config
 from mavnav.drivers.clock import SteppedClock
 from mavnav.drivers.samples import GpsFix, RangeSample
-from mavnav.logs.imu_records import imu_samples
 from mavnav.logs.read_errors import log_reader
 from mavnav.logs.recorder import RAW_RANGE_ID
+from mavnav.logs.replay_block import replay_chunk
 from mavnav.logs.same_file import refuse_overwriting_inputs
 from mavnav.logs.tlog import TlogWriter, read_sensors
+from mavnav.logs.tlog_blocks import read_sensor_chunks
 
 SENSORS = ("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR")
-
-
-def with_imu_samples(stream, ours: int, rotation: str, block: int = 4096):
-    """``(stamp, message, ImuSample or None)`` in file order from :func:`read_sensors` with raw
-    HIGHRES_IMU; the samples are decoded ``block`` at a time (:func:`imu_samples`), our own
-    component's snapped back onto the ADIS16407's grid."""
-    pending, payloads, grid = [], [], []
-    for stamp, msg in stream:
-        if msg.get_type() == "HIGHRES_IMU":
-            payloads.append(msg.payload)
-            grid.append(msg.get_srcComponent() == ours)
-        pending.append((stamp, msg))
-        if len(payloads) >= block:
-            yield from _merged(pending, imu_samples(payloads, grid, rotation))
-            pending, payloads, grid = [], [], []
-    yield from _merged(pending, imu_samples(payloads, grid, rotation))
-
-
-def _merged(pending: list, samples: list):
-    it = iter(samples)
-    for stamp, msg in pending:
-        yield stamp, msg, (next(it) if msg.get_type() == "HIGHRES_IMU" else None)
 
 
 def gps_from_message(msg, rx_t_us: int) -> GpsFix:
@@ -97,17 +79,21 @@ class ReplayResult:
     warnings: list = field(default_factory=list)   # the pipeline's, e.g. the IMU too slow for the motion
     resets: int = 0             # the filter's reset_counter at the end
     imu_rate_hz: float = 0.0    # the IMU rate the estimator ran at (the log's own, for an imported log)
+    imu_in_blocks: int = 0      # IMU samples the block path took (mavnav/logs/replay_block.py), the rest one by one
 
 
 @log_reader("src")
 def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = None, progress: bool = False,
-           changes: dict[str, float] | None = None, params_file: Path | None = None, on_status=None):
+           changes: dict[str, float] | None = None, params_file: Path | None = None, on_status=None,
+           blocks: bool = True):
     """Run ``config``'s estimator over ``src``; write the bridge's outputs to ``dst``.
 
     ``changes`` are parameter values by MAVLink name, validated like a PARAM_SET, applied after the
     parameter file ``params_file`` (read, never written). Without it the replay depends only on its
     inputs, the config and ``changes``: the live parameter file of ``mavnav run``/``sitl`` is never read.
     ``on_status`` is called with every fusion's status record (after the bridge has seen it).
+    ``blocks``: take IMU samples a block at a time where the live path allows it (the same output,
+    bit for bit; False: every sample one by one, as the live run did).
     """
     refuse_overwriting_inputs(dst, src, params_file)
     clock = SteppedClock(0)
@@ -136,31 +122,33 @@ def replay(config: Config, src: Path, dst: Path, sensor_component: int | None = 
     result = ReplayResult(imu_rate_hz=config.imu.sample_rate_hz)
     tick_every = max(1, round(config.imu.sample_rate_hz / config.mavlink.status_rate_hz))
     raw_ranges = False        # a record holds the driver's readings (RAW_RANGE_ID): use only those
-    stream = read_sensors(src, others=(), raw=("HIGHRES_IMU",))
-    for n, (stamp, msg, sample) in enumerate(with_imu_samples(stream, ours, config.imu.rotation)):
-        kind = msg.get_type()
-        if kind not in SENSORS:
-            continue
-        component = msg.get_srcComponent()
-        if sensor_component is not None and component != sensor_component:
-            continue
-        if kind == "HIGHRES_IMU":
-            clock.set_us(max(clock.now_us(), sample.t_us))
-            bridge.on_imu(sample)
-            result.imu += 1
-            if result.imu % tick_every == 0:
-                bridge.tick()
-        elif kind == "GPS_RAW_INT" and msg.fix_type >= 2:
-            clock.set_us(max(clock.now_us(), stamp))
-            bridge.on_gps(gps_from_message(msg, stamp))
-            result.gps += 1
-        elif kind == "DISTANCE_SENSOR":
-            raw_ranges = raw_ranges or msg.id == RAW_RANGE_ID
-            if raw_ranges and msg.id != RAW_RANGE_ID:
-                continue
-            bridge.on_range(range_from_message(msg))
-            result.ranges += 1
-        if progress and n % 20000 == 0:
+
+    def on_message(stamp: int, msg) -> None:
+        nonlocal raw_ranges
+        if sensor_component is not None and msg.get_srcComponent() != sensor_component:
+            return
+        if msg.get_type() == "GPS_RAW_INT":
+            if msg.fix_type >= 2:
+                clock.set_us(max(clock.now_us(), stamp))
+                bridge.on_gps(gps_from_message(msg, stamp))
+                result.gps += 1
+            return
+        raw_ranges = raw_ranges or msg.id == RAW_RANGE_ID
+        if raw_ranges and msg.id != RAW_RANGE_ID:
+            return
+        bridge.on_range(range_from_message(msg))
+        result.ranges += 1
+
+    for samples, components, messages in read_sensor_chunks(src, ours, config.imu.rotation, kinds=SENSORS[1:]):
+        if sensor_component is not None and not (components == sensor_component).all():
+            keep = components == sensor_component
+            taken = np.cumsum(keep)              # a message's place among the samples kept
+            samples = samples.rows(keep)
+            messages = [(int(taken[a]) - 1 if a >= 0 else -1, t, msg) for a, t, msg in messages]
+        result.imu_in_blocks += replay_chunk(bridge, clock, samples, messages, result.imu, tick_every, on_message,
+                                             blocks)
+        result.imu += len(samples)
+        if progress:
             sys.stderr.write(f"\rreplay: {result.imu} IMU samples, {result.gps} fixes")
     writer.close()
     result.outputs = writer.frames

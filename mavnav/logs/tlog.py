@@ -143,7 +143,9 @@ class FastMessage:
         return self._component
 
 
-def _fast_decoders(kinds) -> dict:
+def fast_decoders(kinds) -> dict:
+    """Message id → (name, struct unpacker, [(field, array length)]) of the fixed-layout sensor
+    messages among ``kinds`` (for :func:`fast_message`)."""
     decoders = {}
     for cls in (mavlink2.MAVLink_highres_imu_message, mavlink2.MAVLink_gps_raw_int_message,
                 mavlink2.MAVLink_distance_sensor_message):
@@ -157,6 +159,27 @@ def _fast_decoders(kinds) -> dict:
     return decoders
 
 
+def fast_message(data: bytes, i: int, decoder, raw: bool = False) -> FastMessage:
+    """The message of the whole frame whose magic byte is at ``i`` (MAVLink 1 or 2), by ``decoder``
+    (:func:`fast_decoders`); ``raw``: only its zero-padded payload, as field ``payload``."""
+    name, unpacker, layout = decoder
+    header, plen = (10 if data[i] == 0xFD else 6), data[i + 1]
+    payload = data[i + header:i + header + plen].ljust(unpacker.size, b"\0")[:unpacker.size]
+    component = data[i + 6 if header == 10 else i + 4]
+    if raw:
+        return FastMessage(name, component, {"payload": payload})
+    values = unpacker.unpack(payload)
+    fields, k = {}, 0
+    for field_name, count in layout:
+        if count:
+            fields[field_name] = list(values[k:k + count])
+            k += count
+        else:
+            fields[field_name] = values[k]
+            k += 1
+    return FastMessage(name, component, fields)
+
+
 def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANCE_SENSOR"),
                  others=("NAMED_VALUE_FLOAT",), raw=()) -> Iterator[tuple[int, object]]:
     """Fast reader for replay: the fixed-layout sensor messages are unpacked with ``struct``
@@ -167,7 +190,7 @@ def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANC
     ``raw``: kinds (among ``kinds``) yielded undecoded, as a message whose only field ``payload``
     is the payload zero-padded to its full length, for a caller that decodes a block at once."""
     data = Path(path).read_bytes()
-    decoders = _fast_decoders(kinds)
+    decoders = fast_decoders(kinds)
     other_ids = {getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in others}
     mav = mavlink2.MAVLink(None)
     mav.robust_parsing = True
@@ -176,36 +199,17 @@ def read_sensors(path: str | Path, kinds=("HIGHRES_IMU", "GPS_RAW_INT", "DISTANC
         (t_us,) = PREFIX.unpack_from(data, i)
         i += PREFIX.size
         if data[i] == 0xFD and i + 10 <= n:
-            plen = data[i + 1]
-            length = 12 + plen + 13 * (data[i + 2] & 0x01)
+            length = 12 + data[i + 1] + 13 * (data[i + 2] & 0x01)
             msg_id = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
-            header = 10
         elif data[i] == 0xFE and i + 6 <= n:
-            plen = data[i + 1]
-            length, msg_id, header = 8 + plen, data[i + 5], 6
+            length, msg_id = 8 + data[i + 1], data[i + 5]
         else:
             return
         if i + length > n:
             return
         decoder = decoders.get(msg_id)
         if decoder is not None:
-            name, unpacker, layout = decoder
-            payload = data[i + header:i + header + plen].ljust(unpacker.size, b"\0")[:unpacker.size]
-            component = data[i + 6 if header == 10 else i + 4]
-            if name in raw:
-                yield t_us, FastMessage(name, component, {"payload": payload})
-                i += length
-                continue
-            values = unpacker.unpack(payload)
-            fields, k = {}, 0
-            for field_name, count in layout:
-                if count:
-                    fields[field_name] = list(values[k:k + count])
-                    k += count
-                else:
-                    fields[field_name] = values[k]
-                    k += 1
-            yield t_us, FastMessage(name, component, fields)
+            yield t_us, fast_message(data, i, decoder, decoder[0] in raw)
         elif msg_id in other_ids:
             for msg in mav.parse_buffer(data[i:i + length]) or []:
                 if msg.get_type() != "BAD_DATA":

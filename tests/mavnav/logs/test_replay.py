@@ -121,3 +121,15 @@ def test_replay_reads_no_live_parameter_file_unless_given_params(recorded, tmp_p
     assert main(["replay", str(live), "-o", str(tuned), "--config", config.source,
                  "--params", str(state_dir / "sitl-params.toml")]) == 0
     assert payloads(tuned, "ODOMETRY") != payloads(live, "ODOMETRY")
+
+
+def test_block_replay_writes_the_same_bytes_as_one_sample_at_a_time(recorded, tmp_path):
+    """Every output frame (ODOMETRY, ATTITUDE_QUATERNION, DISTANCE_SENSOR, HEARTBEAT, SYS_STATUS,
+    STATUSTEXT…) and its stamp, with the IMU taken a block at a time or sample by sample."""
+    config, live = recorded
+    by_block, by_sample = tmp_path / "blocks.tlog", tmp_path / "samples.tlog"
+    result = replay(config, live, by_block)
+    one_by_one = replay(config, live, by_sample, blocks=False)
+    assert result.imu_in_blocks > 0.8 * result.imu and one_by_one.imu_in_blocks == 0
+    assert result.imu == one_by_one.imu and result.outputs == one_by_one.outputs > 1000
+    assert by_block.read_bytes() == by_sample.read_bytes()
