@@ -1,29 +1,36 @@
 """Replay speed: simulated seconds replayed per wall second for an 819.2 Hz record.
 
 Records a SITL run (``--scenario``, ``--seconds``) with ``mavnav sitl --record``, then times
-``mavnav.logs.replay.replay`` over it (the estimator, the bridge's outputs and the .tlog writer
-included) and checks the replay is bit-identical to the live run. Goal (issue 16): ≥ 200× real time.
-A fourth replay runs under cProfile and its largest own-time entries are listed. ``--compiled``:
-the same record is also replayed with ``estimator.compiled = on`` (numba), alternating with the
-numpy replays, and both rows are shown (the record is made with the numpy path).
+``mavnav.logs.replay.replay`` over it (parse, the estimator, the bridge's outputs and the .tlog
+writer) and checks the output is bit-identical to the live run's. Goal (issue 16): ≥ 200× real
+time. Each replay runs in a child process, the sides alternating round by round so a change of
+the shared machine's load moves them all; the replay call alone is timed (wall and the process's
+CPU time, which the load moves less). Sides: this tree with IMU blocks (the default), the same
+sample by sample (``blocks=False``), ``--compiled`` also with ``estimator.compiled = on`` (numba),
+and ``--old-tree`` a checkout of an earlier commit (imported instead of the editable install, as
+benchmarks/accuracy_speed.py does). A last replay runs under cProfile; its largest own times are
+listed.
 
-    python benchmarks/replay_speed.py [--scenario box] [--seconds 60] [--compiled] [--out benchmarks/replay_speed.md]
+    python benchmarks/replay_speed.py [--scenario box] [--seconds 60] [--rounds 3] [--compiled]
+        [--old-tree /tmp/old] [--out benchmarks/replay_speed.md]
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import json
 import os
 import pstats
+import statistics
+import subprocess
 import sys
 import tempfile
-import time
-from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from accuracy_speed import link_packages  # noqa: E402
 from report import emit, header  # noqa: E402
 
 from mavnav.config import load_config  # noqa: E402
@@ -32,69 +39,107 @@ from mavnav.logs.tlog import read_tlog  # noqa: E402
 from mavnav.sitl.runner import SitlOptions, SitlRun  # noqa: E402
 from tests.mavnav.bridge.harness import config_copy  # noqa: E402
 
+# one replay in a child: this tree, or an old one (its mavnav instead of the editable install's)
+CHILD = """import json, sys, time
+from dataclasses import replace
+tree, config_path, src, dst, compiled, blocks = sys.argv[1:7]
+if tree:
+    sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in type(f).__module__
+                        and "editable" not in getattr(f, "__name__", "")]
+    sys.path.insert(0, tree)
+from mavnav.config import load_config
+from mavnav.logs.replay import replay
+config = load_config(config_path)
+if compiled == "on":
+    config = replace(config, estimator=replace(config.estimator, compiled="on"))
+kwargs = {} if blocks == "default" else {"blocks": blocks == "on"}
+t0, c0 = time.perf_counter(), time.process_time()
+result = replay(config, src, dst, **kwargs)
+print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0, "imu": result.imu,
+                  "blocks": getattr(result, "imu_in_blocks", 0)}))
+"""
+
+
+def odometry(path: Path) -> list[bytes]:
+    return [bytes(m.get_msgbuf()[10:]) for _, m in read_tlog(path)
+            if m.get_type() == "ODOMETRY" and m.get_srcComponent() == 191]
+
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="box")
     parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--compiled", action="store_true", help="also replay with estimator.compiled = on")
+    parser.add_argument("--old-tree", type=Path, help="also replay with this checkout's mavnav")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     tmp = Path(tempfile.mkdtemp())
-    config = load_config(config_copy(tmp))
+    config_path = config_copy(tmp)
+    config = load_config(config_path)
     live = tmp / "live.tlog"
     sim = SitlRun(config, SitlOptions(args.scenario, args.seconds, 0.0, 1, gcs="", status=False, record=str(live)))
     sim.run()
     sim.close()
-    paths = {"numpy": config}
+    child = tmp / "child.py"
+    child.write_text(CHILD)
+    sides = {"blocks, numpy": ("", "off", "on"), "sample by sample, numpy": ("", "off", "off")}
     if args.compiled:
-        paths["compiled"] = replace(config, estimator=replace(config.estimator, compiled="on"))
-    runs = {name: [] for name in paths}
-    for k in range(3):       # the paths alternate, so a change of load moves both
-        for name, cfg in paths.items():
-            t0 = time.perf_counter()
-            result = replay(cfg, live, tmp / f"{name}{k}.tlog")
-            runs[name].append(time.perf_counter() - t0)
+        sides["blocks, compiled"] = ("", "on", "on")
+    if args.old_tree:
+        old = args.old_tree.resolve()
+        link_packages(old)
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=old, capture_output=True,
+                                text=True).stdout.strip()
+        sides[f"old tree {commit}, numpy"] = (str(old), "off", "default")
+    runs: dict[str, list[dict]] = {name: [] for name in sides}
+    load = [os.getloadavg()[0]]
+    for k in range(args.rounds):
+        for i, (name, (tree, compiled, blocks)) in enumerate(sides.items()):
+            out = subprocess.run([sys.executable, str(child), tree, str(config_path), str(live),
+                                  str(tmp / f"side{i}_{k}.tlog"), compiled, blocks],
+                                 check=True, capture_output=True, text=True).stdout
+            runs[name].append(json.loads(out.strip().splitlines()[-1]))
+        load.append(os.getloadavg()[0])
     profiler = cProfile.Profile()
     profiler.runcall(replay, config, live, tmp / "profiled.tlog")
     stats = pstats.Stats(profiler).stats
     total = sum(entry[2] for entry in stats.values())
-    top = sorted(stats.items(), key=lambda item: -item[1][2])[:8]
+    top = sorted(stats.items(), key=lambda item: -item[1][2])[:10]
 
-    def odometry(path):
-        return [bytes(m.get_msgbuf()[10:]) for _, m in read_tlog(path)
-                if m.get_type() == "ODOMETRY" and m.get_srcComponent() == 191]
-
+    reference = odometry(live)
+    base = statistics.median(r["cpu"] for r in runs["sample by sample, numpy"])
     rows = []
-    for name in paths:
-        wall = min(runs[name])
-        speed = args.seconds / wall
-        identical = odometry(live) == odometry(tmp / f"{name}0.tlog")
-        rows.append(f"| {args.scenario} {args.seconds:g} s at 819.2 Hz | {name} | {result.imu} | "
-                    f"{live.stat().st_size / 1e6:.1f} | {wall:.2f} | {speed:.1f} | "
-                    f"≥ 200 ({'met' if speed >= 200 else 'missed'}) | {identical} |")
-    lines = header("Replay speed", f"python benchmarks/replay_speed.py --scenario {args.scenario} "
-                   f"--seconds {args.seconds:g}{' --compiled' if args.compiled else ''}") + [
-        "| record | predict | IMU samples | size MB | replay s (best of 3) | × real time | goal | bit-identical |",
-        "|---|---|---|---|---|---|---|---|",
+    for i, name in enumerate(sides):
+        wall = statistics.median(r["wall"] for r in runs[name])
+        cpu = statistics.median(r["cpu"] for r in runs[name])
+        speed = args.seconds / cpu
+        identical = reference == odometry(tmp / f"side{i}_0.tlog")
+        by_block = runs[name][0]["blocks"] / runs[name][0]["imu"]
+        rows.append(f"| {name} | {runs[name][0]['imu']} | {by_block:.0%} | {wall:.2f} | {cpu:.2f} | "
+                    f"{cpu / base:.2f} | {speed:.0f} | {'met' if speed >= 200 else 'missed'} | {identical} |")
+    command = (f"python benchmarks/replay_speed.py --scenario {args.scenario} --seconds {args.seconds:g} "
+               f"--rounds {args.rounds}{' --compiled' if args.compiled else ''}"
+               f"{' --old-tree OLD' if args.old_tree else ''}")
+    lines = header("Replay speed", command) + [
+        f"Record: {args.scenario}, {args.seconds:g} s at 819.2 Hz, {live.stat().st_size / 1e6:.1f} MB. "
+        f"{args.rounds} rounds, the sides alternated, each replay in its own process; medians. "
+        f"1-min load average {min(load):.1f}–{max(load):.1f} during the runs (2 cores, shared with other sessions).",
+        "",
+        "| side | IMU samples | by block | wall s | CPU s | CPU ratio to sample by sample | × real time (CPU) "
+        "| goal ≥ 200× | ODOMETRY bit-identical to the live run |",
+        "|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
-        "The record is made with the numpy predict; `bit-identical` compares the replay's ODOMETRY payloads with "
-        "the live run's (the compiled path is promised only 1e-12 agreement, float32 outputs usually hide it).",
+        "× real time is the record's seconds over the replay's CPU seconds (the wall time is the load's as much as "
+        "ours). The compiled side is promised 1e-12 agreement, not bit identity (float32 outputs usually hide it).",
         "",
-        f"Load average (1, 5, 15 min) after the runs: {', '.join(f'{v:.2f}' for v in os.getloadavg())} "
-        "(2 cores, shared).",
-        "",
-        "Largest own time under cProfile (the profiler inflates small calls):",
+        "Largest own time under cProfile, blocks, numpy (the profiler inflates small calls):",
         "",
         "| function | calls | own s | share |",
         "|---|---|---|---|",
         *[f"| {Path(f).parent.name}/{Path(f).name}:{line} {name} | {st[1]} | {st[2]:.3f} | {st[2] / total:.0%} |"
           for (f, line, name), st in top],
-        "",
-        "HIGHRES_IMU records are decoded 4096 at a time with numpy (mavnav/logs/imu_records.py); each sample then "
-        "goes through the bridge and the pipeline one by one as in the live run (checks, the delta-angle front end; "
-        "model bias predicts at 204.8 Hz), and at 30 + 50 Hz ODOMETRY and ATTITUDE_QUATERNION are built and written.",
     ]
     return emit(lines, args.out)
 

@@ -22,7 +22,7 @@ from mavnav import sample_checks
 
 
 class ImuBlockRun:
-    """The pipeline part-way through a block: samples before :attr:`next_index` are taken."""
+    """The pipeline part-way through a block (:meth:`advance` takes it on to a sample)."""
 
     def __init__(self, pipeline, block, dt_s: np.ndarray, predicts: list[int], deltas: list) -> None:
         self._pipeline = pipeline
@@ -32,7 +32,6 @@ class ImuBlockRun:
         self._deltas = deltas
         self._k = 0                     # next predict to run
         self._base = pipeline.stats.imu
-        self.next_index = 0
 
     @classmethod
     def start(cls, pipeline, block, frontend, no_episode: bool) -> ImuBlockRun | None:
@@ -56,17 +55,20 @@ class ImuBlockRun:
         """The sample index of the next predict (``len(block)`` if none is left)."""
         return self._predicts[self._k] if self._k < len(self._predicts) else len(self._block)
 
-    def advance(self, i: int) -> None:
+    def advance(self, i: int):
         """Take samples up to and including ``i``: each predict among them and the fusions after it,
-        then the pipeline stands as on_imu leaves it after sample ``i``."""
+        then the pipeline stands as on_imu leaves it after sample ``i``. Returns sample ``i`` (an ImuSample)."""
         p = self._pipeline
+        sample = None
         while self._k < len(self._predicts) and self._predicts[self._k] <= i:
             j = self._predicts[self._k]
             sample = p._last_imu = self._block.sample(j)
             p.stats.imu = self._base + j + 1
             p.after_predict(sample, p.predict_delta(self._deltas[self._k]), False, float(self._dt_s[j]))
             self._k += 1
-        if i >= self.next_index:
-            p._last_imu = self._block.sample(i)
-            p.stats.imu = self._base + i + 1
-            self.next_index = i + 1
+            if j != i:
+                sample = None
+        if sample is None:
+            sample = p._last_imu = self._block.sample(i)
+        p.stats.imu = self._base + i + 1
+        return sample

@@ -199,9 +199,10 @@ class Bridge:
 
     def next_output_us(self) -> int:
         """The earliest sample time at which :meth:`imu_outputs` has something to send."""
-        names = [name for name, rate in (("raw_imu", "raw_imu_rate_hz"), ("odometry", "odometry_rate_hz"),
-                                         ("attitude", "attitude_rate_hz")) if self.rates[rate] > 0]
-        return min((self._next[name] for name in names), default=2**63 - 1)
+        rates, due = self.rates, self._next["odometry"]      # ODOMETRY always runs (its rate is > 0)
+        if rates["attitude_rate_hz"] > 0:
+            due = min(due, self._next["attitude"])
+        return min(due, self._next["raw_imu"]) if rates["raw_imu_rate_hz"] > 0 else due
 
     def _announce_start(self) -> None:
         """The filter started: say where, and record the declination used (replay reads it back)."""

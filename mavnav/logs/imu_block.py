@@ -4,6 +4,7 @@ one numpy array per field, and the ImuSample of any one row when a caller needs 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -40,11 +41,16 @@ class ImuBlock:
         return ImuBlock(self.t_us[index], self.gyro_rad_s[index], self.accel_m_s2[index], self.mag_gauss[index],
                         self.pressure_pa[index], self.temperature_c[index], self.saturated[index])
 
+    @cached_property
+    def _lists(self) -> tuple[list, ...]:
+        """The fields as Python lists (one conversion per block: a row's own costs ~10× as much)."""
+        return (self.t_us.tolist(), self.gyro_rad_s.tolist(), self.accel_m_s2.tolist(), self.mag_gauss.tolist(),
+                self.pressure_pa.tolist(), self.temperature_c.tolist(), self.saturated.tolist())
+
     def sample(self, i: int) -> ImuSample:
         """Row ``i`` as the ImuSample a one-by-one decode gives (Python ints and floats, same values)."""
-        return ImuSample(int(self.t_us[i]), tuple(self.gyro_rad_s[i].tolist()), tuple(self.accel_m_s2[i].tolist()),
-                         tuple(self.mag_gauss[i].tolist()), float(self.pressure_pa[i]), float(self.temperature_c[i]),
-                         SUPPLY_V, saturated=bool(self.saturated[i]))
+        t, g, a, m, p, c, s = self._lists
+        return ImuSample(t[i], tuple(g[i]), tuple(a[i]), tuple(m[i]), p[i], c[i], SUPPLY_V, saturated=s[i])
 
     def samples(self) -> list[ImuSample]:
         """Every row as an ImuSample."""

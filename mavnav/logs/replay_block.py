@@ -69,25 +69,26 @@ def _walk(bridge, clock, part: ImuBlock, run, messages: list, counted: int, tick
     n, t_us = len(part), part.t_us
     times = t_us.tolist()
     next_tick = tick_every - 1 - counted % tick_every
-    m, done = 0, 0                         # done: samples whose outputs have been asked for
+    m = 0
+    due = int(np.searchsorted(t_us, bridge.next_output_us()))   # the first sample an output falls due at
     while True:
-        due = max(done, int(np.searchsorted(t_us, bridge.next_output_us())))
         after = messages[m][0] if m < len(messages) else n
         k = min(run.next_predict(), next_tick, after, due)
         if k >= n:
             break
         clock.set_us(max(clock.now_us(), times[k]))
         bridge.health.seen("imu", times[k])
-        run.advance(k)
+        sample = run.advance(k)
         if k == due:
-            bridge.imu_outputs(part.sample(k))
+            bridge.imu_outputs(sample)
         if k == next_tick:
             bridge.tick()
             next_tick += tick_every
         while m < len(messages) and messages[m][0] == k:
             on_message(*messages[m][1:])
             m += 1
-        done = k + 1
+        # only an output sent, the tick or a message can move the next due time; never back past k
+        due = max(k + 1, int(np.searchsorted(t_us, bridge.next_output_us())))
     clock.set_us(max(clock.now_us(), times[-1]))
     bridge.health.seen("imu", times[-1])
     run.advance(n - 1)
