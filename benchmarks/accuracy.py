@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import multiprocessing
 import sys
 import time
 from pathlib import Path
@@ -25,6 +24,7 @@ from accuracy_sim import run_once  # noqa: E402
 from report import emit, header  # noqa: E402
 
 from mavnav.config import load_preset  # noqa: E402
+from mavnav.logs.batch import open_engine  # noqa: E402
 
 SCENARIOS = ("rest", "rest-thesis", "hover", "box", "circle", "gps-outage", "realistic")
 MODELS = ("thesis", "bias")
@@ -38,9 +38,10 @@ THESIS_REST = {   # SPEC.md §5, the 4.5 s rest test
 
 
 def job(args):
-    name, seed, model, preset = args
+    name, seed, model, preset, compiled = args
     params = load_preset(NOISE / f"{preset}.toml", 819.2)
-    return args, run_once(name, seed, model, params, update_attitude=preset != "empirical", gate=model == "bias")
+    return args[:4], run_once(name, seed, model, params, update_attitude=preset != "empirical", gate=model == "bias",
+                              compiled=compiled)
 
 
 def main() -> int:
@@ -48,12 +49,14 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
+    parser.add_argument("--compiled", choices=("off", "auto", "on"), default="off",
+                        help="the filter's predict: numpy (the reference) or numba (estimator.compiled)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    jobs = list(itertools.product(args.scenarios, range(1, args.seeds + 1), MODELS, PRESETS))
+    jobs = list(itertools.product(args.scenarios, range(1, args.seeds + 1), MODELS, PRESETS, [args.compiled]))
     t0 = time.perf_counter()
-    with multiprocessing.Pool(args.workers) as pool:
-        results = pool.map(job, jobs, chunksize=4)
+    with open_engine(workers=args.workers) as engine:      # what `mavnav batch` runs on
+        results = engine.map(job, jobs)
     wall = time.perf_counter() - t0
     table: dict = {}
     for (name, _seed, model, preset), r in results:
@@ -64,7 +67,8 @@ def main() -> int:
         return how(values) if values else float("nan")
 
     lines = header("Accuracy: scenarios × models × presets",
-                   f"python benchmarks/accuracy.py --seeds {args.seeds} --workers {args.workers}",
+                   f"python benchmarks/accuracy.py --seeds {args.seeds} --workers {args.workers}"
+                   + (f" --compiled {args.compiled}" if args.compiled != "off" else ""),
                    f"; {len(jobs)} runs in {wall / 60:.1f} min") + [
         "Errors in each frame's own local NED (the GPS error at the first fix is the origin's offset; its "
         "Gauss–Markov drift afterwards, ≈ 2.5 m σ with τ = 300 s, is an error). RMS: mean over seeds; max: worst "

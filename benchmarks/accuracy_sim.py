@@ -16,12 +16,13 @@ from functools import lru_cache
 import numpy as np
 
 from mavnav.drivers import adis16407 as chip
-from mavnav.drivers.samples import GpsFix, ImuSample, RangeSample
+from mavnav.drivers.samples import GpsFix, RangeSample
 from mavnav.estimator.ekf import Ekf, EkfOptions
 from mavnav.estimator.geodesy import GeoOrigin, ned_to_geodetic
 from mavnav.estimator.measurements.baro_height import pressure_at_height
 from mavnav.estimator.params import FilterParams
 from mavnav.estimator.quaternion import euler_from_quat, quat_to_dcm, wrap_pi
+from mavnav.logs.imu_block import ImuBlock
 from mavnav.magnetic import EarthField
 from mavnav.pipeline import Pipeline, PipelineOptions
 from mavnav.sitl.sensors import (
@@ -74,7 +75,7 @@ def quantise(values: np.ndarray, lsb: float, bits: int) -> np.ndarray:
     return np.clip(np.round(values / lsb), -full - 1, full) * lsb
 
 
-def imu_samples(truth: TruthArrays, rng: np.random.Generator, e: ImuErrors, field_ned) -> list[ImuSample]:
+def imu_samples(truth: TruthArrays, rng: np.random.Generator, e: ImuErrors, field_ned) -> ImuBlock:
     n = len(truth.t)
     dt = 1.0 / RATE_HZ
     gb = rng.normal(0, e.gyro_turn_on_bias_rad_s, 3) + np.cumsum(rng.standard_normal((n, 3)), 0) * (
@@ -103,8 +104,7 @@ def imu_samples(truth: TruthArrays, rng: np.random.Generator, e: ImuErrors, fiel
     mag = quantise(mag, chip.MAG_GAUSS_PER_LSB, 14)
     pressure = np.round(pressure / (chip.BARO_LOW_PA_PER_LSB)) * chip.BARO_LOW_PA_PER_LSB
     t_us = np.round(truth.t * 1e6).astype(np.int64)
-    return [ImuSample(int(t_us[k]), tuple(gyro[k]), tuple(accel[k]), tuple(mag[k]), float(pressure[k]), 30.0, 5.0)
-            for k in range(n)]
+    return ImuBlock(t_us, gyro, accel, mag, pressure, np.full(n, 30.0), np.zeros(n, dtype=bool))
 
 
 def gps_fixes(name: str, truth: TruthArrays, rng: np.random.Generator, e: GpsErrors, origin: GeoOrigin):
@@ -143,11 +143,12 @@ def sonar_samples(truth: TruthArrays, rng: np.random.Generator, e: SonarErrors):
 
 
 def run_once(name: str, seed: int, model: str, params: FilterParams, update_attitude: bool, gate: bool,
-             delay_compensation: bool | None = None, mag_fusion: str | None = None) -> dict:
+             delay_compensation: bool | None = None, mag_fusion: str | None = None, compiled: str = "off") -> dict:
     """One simulated run; returns errors (RMS, max) and NEES per group.
 
     ``delay_compensation`` None: as ``mavnav`` configures it (on for model bias, off for thesis);
-    ``mag_fusion`` None: the filter's default (heading).
+    ``mag_fusion`` None: the filter's default (heading); ``compiled``: the predict's path
+    (``estimator.compiled``: off = numpy, the reference).
     """
     truth = truth_arrays(name)
     field, declination = earth()
@@ -157,24 +158,54 @@ def run_once(name: str, seed: int, model: str, params: FilterParams, update_atti
     imu = imu_samples(truth, np.random.default_rng(rng.integers(2**63)), imu_errors, field)
     fixes = gps_fixes(name, truth, np.random.default_rng(rng.integers(2**63)), gps_errors, origin)
     ranges = sonar_samples(truth, np.random.default_rng(rng.integers(2**63)), SonarErrors())
-    options = EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion or "heading")
+    options = EkfOptions(model=model, gate=gate, update_attitude=update_attitude, mag_fusion=mag_fusion or "heading",
+                         compiled=compiled)
     ekf = Ekf(options, params)
     compensate = model == "bias" if delay_compensation is None else delay_compensation
     pipe = Pipeline(ekf, PipelineOptions(declination_rad=declination, gps_delay_compensation=compensate))
-    gi = si = 0
     rows = []
-    every = round(RATE_HZ / 10)
-    for k, sample in enumerate(imu):
-        while gi < len(fixes) and fixes[gi].rx_t_us <= sample.t_us:
+    feed(pipe, imu, fixes, ranges, round(RATE_HZ / 10), lambda k: rows.append(_errors(ekf, truth, k)))
+    return _summary(np.array(rows)) if rows else {}
+
+
+def feed(pipe: Pipeline, imu: ImuBlock, fixes: list, ranges: list, every: int, on_row, chunk: int = 4096) -> None:
+    """Each fix and range to the pipeline before the first IMU sample at or after its arrival, then
+    the sample; ``on_row(k)`` after sample k when the filter runs and k is a multiple of ``every``.
+    Samples go a block at a time where the pipeline allows (:meth:`Pipeline.imu_block`, model bias;
+    the same floats), else one by one; the ``chunk`` bounds what a refused block costs to check."""
+    n, ekf = len(imu), pipe.ekf
+    gps_at = np.searchsorted(imu.t_us, [f.rx_t_us for f in fixes], "left").tolist()   # given before this sample
+    range_at = np.searchsorted(imu.t_us, [r.t_us for r in ranges], "left").tolist()
+    gi = si = k = 0
+
+    def give(before: int) -> None:
+        nonlocal gi, si
+        while gi < len(fixes) and gps_at[gi] <= before:
             pipe.on_gps(fixes[gi])
             gi += 1
-        while si < len(ranges) and ranges[si].t_us <= sample.t_us:
+        while si < len(ranges) and range_at[si] <= before:
             pipe.on_range(ranges[si])
             si += 1
-        pipe.on_imu(sample)
-        if ekf.initialized and k % every == 0:
-            rows.append(_errors(ekf, truth, k))
-    return _summary(np.array(rows)) if rows else {}
+
+    while k < n:
+        give(k)
+        end = min(n, k + chunk)
+        run = pipe.imu_block(imu.rows(slice(k, end))) if ekf.initialized else None
+        if run is None:
+            pipe.on_imu(imu.sample(k))
+            if ekf.initialized and k % every == 0:
+                on_row(k)
+            k += 1
+            continue
+        stops = {a - 1 for a in gps_at[gi:] if a - 1 < end} | {a - 1 for a in range_at[si:] if a - 1 < end}
+        stops |= set(range(k + (-k) % every, end, every))
+        for j in sorted(stops | {end - 1}):
+            run.advance(j - k)
+            if j % every == 0:
+                on_row(j)
+            if j + 1 < end:
+                give(j + 1)
+        k = end
 
 
 def _errors(ekf: Ekf, truth: TruthArrays, k: int) -> list[float]:

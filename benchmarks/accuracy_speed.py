@@ -65,6 +65,8 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--compiled", choices=("off", "auto", "on"), default="off",
+                        help="this tree's side with accuracy.py --compiled (the old side as it was)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     old = args.old_tree.resolve()
@@ -73,7 +75,8 @@ def main() -> int:
     runner = tmp / "old_runner.py"
     runner.write_text(OLD_RUNNER.format(tree=str(old)))
     common = ["--seeds", str(args.seeds), "--workers", str(args.workers), "--scenarios", *args.scenarios]
-    sides = {"new": ([sys.executable, "benchmarks/accuracy.py", *common], ROOT),
+    new_only = ["--compiled", args.compiled] if args.compiled != "off" else []
+    sides = {"new": ([sys.executable, "benchmarks/accuracy.py", *common, *new_only], ROOT),
              "old": ([sys.executable, str(runner), "benchmarks/accuracy.py", *common], old)}
     times: dict[str, list[tuple[float, float]]] = {"new": [], "old": []}
     load = [os.getloadavg()[0]]
@@ -86,7 +89,8 @@ def main() -> int:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=old, capture_output=True, text=True).stdout
     lines = header("Accuracy benchmark cost: this tree vs an older one",
                    f"python benchmarks/accuracy_speed.py --old-tree OLD --scenarios {' '.join(args.scenarios)} "
-                   f"--seeds {args.seeds} --workers {args.workers} --rounds {args.rounds}")
+                   f"--seeds {args.seeds} --workers {args.workers} --rounds {args.rounds}"
+                   + (f" --compiled {args.compiled}" if args.compiled != "off" else ""))
     lines += [f"OLD = a checkout of {commit.strip()}; {runs} runs per side per round, sides alternated; "
               f"1-min load average {min(load):.1f}–{max(load):.1f} on 2 shared cores.", "",
               "| side | wall s (median) | CPU s (median) | CPU s per run |", "|---|---|---|---|"]

@@ -43,18 +43,19 @@ class ImuBlock:
 
     @cached_property
     def _lists(self) -> tuple[list, ...]:
-        """The fields as Python lists (one conversion per block: a row's own costs ~10× as much)."""
-        return (self.t_us.tolist(), self.gyro_rad_s.tolist(), self.accel_m_s2.tolist(), self.mag_gauss.tolist(),
-                self.pressure_pa.tolist(), self.temperature_c.tolist(), self.saturated.tolist())
+        """The fields as flat Python lists, converted once per block (a row's own conversion costs
+        ~10× as much; nested lists would be one GC-tracked object per row)."""
+        return (self.t_us.tolist(), self.gyro_rad_s.ravel().tolist(), self.accel_m_s2.ravel().tolist(),
+                self.mag_gauss.ravel().tolist(), self.pressure_pa.tolist(), self.temperature_c.tolist(),
+                self.saturated.tolist())
 
     def sample(self, i: int) -> ImuSample:
         """Row ``i`` as the ImuSample a one-by-one decode gives (Python ints and floats, same values)."""
         t, g, a, m, p, c, s = self._lists
-        return ImuSample(t[i], tuple(g[i]), tuple(a[i]), tuple(m[i]), p[i], c[i], SUPPLY_V, saturated=s[i])
+        j = 3 * i
+        return ImuSample(t[i], (g[j], g[j + 1], g[j + 2]), (a[j], a[j + 1], a[j + 2]), (m[j], m[j + 1], m[j + 2]),
+                         p[i], c[i], SUPPLY_V, saturated=s[i])
 
     def samples(self) -> list[ImuSample]:
         """Every row as an ImuSample."""
-        return [ImuSample(t, g, a, m, p, c, SUPPLY_V, saturated=s) for t, g, a, m, p, c, s in
-                zip(self.t_us.tolist(), map(tuple, self.gyro_rad_s.tolist()), map(tuple, self.accel_m_s2.tolist()),
-                    map(tuple, self.mag_gauss.tolist()), self.pressure_pa.tolist(), self.temperature_c.tolist(),
-                    self.saturated.tolist(), strict=True)]
+        return [self.sample(i) for i in range(len(self))]
