@@ -52,9 +52,9 @@ def range_from_message(msg) -> RangeSample:
 
 def imu_rate_hz(path: Path) -> float | None:
     """The HIGHRES_IMU rate of a log, from the median interval; None if there are too few."""
-    times = []
-    for _, m in read_sensors(path, kinds=("HIGHRES_IMU",), others=()):
-        times.append(m.time_usec)
+    times: list[int] = []
+    for samples, _, _ in read_sensor_chunks(path, ours=-1, kinds=(), block=8192):   # -1: no component's grid
+        times += samples.t_us[:5000 - len(times)].tolist()
         if len(times) >= 5000:
             break
     if len(times) < 10:

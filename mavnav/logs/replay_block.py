@@ -4,7 +4,7 @@ One sample at a time, an 819.2 Hz record spends most of its replay in per-sample
 bridge's and the pipeline's checks, the front end's sums, the output timers), not in the filter.
 Here a chunk's samples go to :meth:`mavnav.pipeline.Pipeline.imu_block` at once, and the chunk is
 then walked from one sample where something happens to the next: a predict (204.8 Hz), an
-output falling due (found by a search of the block's times, not by asking at every sample), the
+output falling due (a bisection of the block's times, not a question at every sample), the
 replay's timer tick, another sensor's message. Each runs where it ran in the sample-by-sample
 replay, in the same order, so the output record is the same bit for bit
 (tests/mavnav/logs/test_replay.py). What the block path does not cover (the filter not yet
@@ -14,7 +14,7 @@ next message, and the block path is tried again from there.
 
 from __future__ import annotations
 
-import numpy as np
+from bisect import bisect_left
 
 from mavnav.logs.imu_block import ImuBlock
 
@@ -66,11 +66,10 @@ def _block_run(bridge, part: ImuBlock):
 def _walk(bridge, clock, part: ImuBlock, run, messages: list, counted: int, tick_every: int, on_message) -> None:
     """From each sample where something happens to the next, in the sample-by-sample order:
     the pipeline's predict, the outputs due, the tick, then the messages that came after it."""
-    n, t_us = len(part), part.t_us
-    times = t_us.tolist()
+    n, times = len(part), part.t_us.tolist()
     next_tick = tick_every - 1 - counted % tick_every
     m = 0
-    due = int(np.searchsorted(t_us, bridge.next_output_us()))   # the first sample an output falls due at
+    due = bisect_left(times, bridge.next_output_us())   # the first sample an output falls due at
     while True:
         after = messages[m][0] if m < len(messages) else n
         k = min(run.next_predict(), next_tick, after, due)
@@ -88,7 +87,7 @@ def _walk(bridge, clock, part: ImuBlock, run, messages: list, counted: int, tick
             on_message(*messages[m][1:])
             m += 1
         # only an output sent, the tick or a message can move the next due time; never back past k
-        due = max(k + 1, int(np.searchsorted(t_us, bridge.next_output_us())))
+        due = bisect_left(times, bridge.next_output_us(), k + 1)
     clock.set_us(max(clock.now_us(), times[-1]))
     bridge.health.seen("imu", times[-1])
     run.advance(n - 1)
