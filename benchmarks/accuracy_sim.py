@@ -187,11 +187,13 @@ def feed(pipe: Pipeline, imu: ImuBlock, fixes: list, ranges: list, every: int, o
             pipe.on_range(ranges[si])
             si += 1
 
+    retry = 0                  # after a refused block, one by one up to here (the next row) before asking again
     while k < n:
         give(k)
         end = min(n, k + chunk)
-        run = pipe.imu_block(imu.rows(slice(k, end))) if ekf.initialized else None
+        run = pipe.imu_block(imu.rows(slice(k, end))) if ekf.initialized and k >= retry else None
         if run is None:
+            retry = max(retry, k + 1 + (-(k + 1)) % every) if ekf.initialized else retry
             pipe.on_imu(imu.sample(k))
             if ekf.initialized and k % every == 0:
                 on_row(k)

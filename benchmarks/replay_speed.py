@@ -53,6 +53,8 @@ config = load_config(config_path)
 if compiled == "on":
     config = replace(config, estimator=replace(config.estimator, compiled="on"))
 kwargs = {} if blocks == "default" else {"blocks": blocks == "on"}
+if compiled == "on":       # numba's compile / cache load is a per-process start cost, not the replay's
+    replay(config, src, dst, **kwargs)
 t0, c0 = time.perf_counter(), time.process_time()
 result = replay(config, src, dst, **kwargs)
 print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0, "imu": result.imu,
@@ -132,7 +134,9 @@ def main() -> int:
         *rows,
         "",
         "× real time is the record's seconds over the replay's CPU seconds (the wall time is the load's as much as "
-        "ours). The compiled side is promised 1e-12 agreement, not bit identity (float32 outputs usually hide it).",
+        "ours). The compiled side is promised 1e-12 agreement, not bit identity (float32 outputs usually hide it); "
+        "its child replays once before the timed replay, so numba's compile or cache load (a start cost per "
+        "process, ≈ 0.5 s) is not in its row.",
         "",
         "Largest own time under cProfile, blocks, numpy (the profiler inflates small calls):",
         "",
