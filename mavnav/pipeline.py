@@ -88,6 +88,7 @@ from mavnav.filter_start import start_state
 from mavnav.fusion_horizon import FusionHorizon
 from mavnav.gps_yaw_fallback import GpsYawFallback
 from mavnav.height_policy import HeightPolicy
+from mavnav.pipeline_block import ImuBlockRun
 from mavnav.saturation import SaturationCoast, coast_inputs, widen_for_saturation
 from mavnav.state_history import StateHistory
 
@@ -226,6 +227,19 @@ class Pipeline:
         ok = self._predict(sample.t_us, gyro, accel, dt)
         if ok is None:
             return                               # model bias: fusions wait for the end of the filter interval
+        self.after_predict(sample, ok, coasting, dt)
+
+    def imu_block(self, block):
+        """A :class:`mavnav.pipeline_block.ImuBlockRun` that takes ``block``'s samples as
+        :meth:`on_imu` would one by one, or None when a sample of it needs on_imu's own path (also
+        whenever the vibration meter runs, which takes every sample, or the delayed horizon is on)."""
+        if self._horizon is not None or self._vibration_on():
+            return None
+        return ImuBlockRun.start(self, block, self._frontend, self._saturation.since_us is None)
+
+    def after_predict(self, sample: ImuSample, ok: bool, coasting: bool, dt: float) -> None:
+        """What follows a predict: the saturation widening, then the fusions (against the state
+        history with delay compensation)."""
         if not ok:
             self.stats.predict_rejected += 1
         if coasting:
@@ -253,9 +267,7 @@ class Pipeline:
         if self._frontend is None:
             clipped, self._clipped = self._clipped, False
             return self.ekf.predict(gyro, accel, dt, t_us, clipping=clipped).ok
-        p = self.ekf.params
-        vibe = p.accel_vibe_scale > 0.0 or p.gyro_vibe_scale > 0.0
-        if vibe:
+        if self._vibration_on():
             self._vibration.add(gyro, accel, dt)
         d = self._frontend.add(t_us, gyro, accel, dt)
         if self._frontend.warning is not None and self._frontend.warning not in self.stats.warnings:
@@ -263,12 +275,21 @@ class Pipeline:
             self.events.append(("warning", self._frontend.warning))     # → STATUSTEXT, once
         if d is None:
             return None
+        return self.predict_delta(d)
+
+    def _vibration_on(self) -> bool:
+        p = self.ekf.params
+        return p.accel_vibe_scale > 0.0 or p.gyro_vibe_scale > 0.0
+
+    def predict_delta(self, d) -> bool:
+        """The filter's predict over one IMU front-end interval (:class:`DeltaImu`); its ``ok``."""
         clipped, self._clipped = self._clipped, False
-        if vibe:
+        if self._vibration_on():
+            p = self.ekf.params
             d = replace(d, **dict(zip(("extra_gyro_var", "extra_accel_var"), self._vibration.extra_variance(
                 p.accel_vibe_scale, p.gyro_vibe_scale, d.samples, d.extra_gyro_var, d.extra_accel_var), strict=True)))
         if self._horizon is not None:
-            self._buffer_measurements(t_us)
+            self._buffer_measurements(d.t_us)    # d ends at the sample being taken
             return self._horizon.step(d, clipped) == 0
         ok = self.ekf.predict(d.gyro_rad_s, d.accel_m_s2, d.dt_s, d.t_us, d.samples, d.extra_gyro_var,
                               d.extra_accel_var, clipped).ok
