@@ -115,9 +115,14 @@ def plain_updates(ekf: Ekf) -> dict:
     """The textbook version of each of this filter's updates, from the same state."""
     p = ekf.params
     frozen = None if ekf.options.update_attitude else QUAT
-    if ekf.options.model == "bias":
+    if ekf.options.model == "bias":      # attitude as an error state (estimator/error_state.py)
         def sonar(x, P):
-            return ref.sonar_tilt_update(x, P, SONAR_M, p.sonar_sigma_m)
+            return ref.sonar_tilt_error_update(x, P, SONAR_M, p.sonar_sigma_m)
+
+        def gps(x, P):
+            return ref.gps_error_update(x, P, GPS_Z, p.gps_xy_sigma_m, p.gps_z_sigma_m)
+
+        return {"GPS position update (3-D)": gps, "sonar update (scalar)": sonar}
     else:
         def sonar(x, P):
             return ref.sonar_update(x, P, SONAR_M, p.sonar_sigma_m, frozen)
@@ -139,7 +144,8 @@ def step_of(config: str) -> tuple[float, int]:
 def plain_predict(ekf: Ekf, config: str, textbook: bool = False):
     """The lean plain predict for this filter's model from its current state, with its Q."""
     dt, samples = step_of(config)
-    lean = ref.LeanPredict(ekf.layout.size, textbook)
+    lean = ref.LeanErrorPredict(ekf.layout.size) if ekf.layout.multiplicative else ref.LeanPredict(ekf.layout.size,
+                                                                                                   textbook)
     p = ekf.params
     q = process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt, ekf.layout)
     q[:6] /= samples            # the mean of `samples` sensor samples, as the filter's Q

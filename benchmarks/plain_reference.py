@@ -158,12 +158,74 @@ def sonar_update(x, P, range_m, sigma, frozen=None):
     return update(x, P, np.array([range_m]), np.dot(H, x), H, np.array([[sigma**2]]), frozen)
 
 
-def sonar_tilt_update(x, P, range_m, sigma):
-    """Model bias's sonar: slant range ``−p_d / R₃₃(q)`` along body z, with its Jacobian."""
+def left_jacobian(phi):
+    """SO(3)'s left Jacobian ``I + a [φ]× + b [φ]×²`` as a textbook writes it."""
+    n = np.linalg.norm(phi)
+    if n < 1e-2:
+        a, b = 0.5 - n**2 / 24 + n**4 / 720, 1 / 6 - n**2 / 120 + n**4 / 5040
+    else:
+        a, b = (1 - np.cos(n)) / n**2, (n - np.sin(n)) / n**3
+    K = skew(phi)
+    return np.eye(3) + a * K + b * np.dot(K, K)
+
+
+class LeanErrorPredict:
+    """Model bias's predict over the error state ``[δp, δv, δθ (NED), δb_g, δb_a]`` (15 states), textbook
+    form: x moves as in :class:`LeanPredict`; ``A[3:6, 6:9] = −[C f dt]×``, ``A[3:6, 12:15] = −C dt``,
+    ``A[6:9, 9:12] = −C J_l(ω dt) dt``; W's IMU columns ``C dt`` and ``C J_l dt``, unit columns for the biases."""
+
+    def __init__(self, n=16):
+        self.A = np.eye(n - 1)
+        self.W = np.zeros((n - 1, n - 4))
+        self.W[range(9, n - 1), range(6, n - 4)] = 1.0
+
+    def __call__(self, x, P, gyro, accel, dt, Q):
+        A, W = self.A, self.W
+        omega, f = gyro - x[10:13], accel - x[13:16]
+        C = dcm(x[6:10])
+        dq, _ = delta_quat_jacobian(omega * dt)
+        x_new = x.copy()
+        x_new[0:3] = x[0:3] + x[3:6] * dt
+        x_new[3:6] = x[3:6] + (np.dot(C, f) + G_NED) * dt
+        x_new[6:10] = np.dot(quat_left(x[6:10]), dq)
+        CJ = np.dot(C, left_jacobian(omega * dt)) * dt
+        A[0, 3] = A[1, 4] = A[2, 5] = dt
+        A[3:6, 6:9] = -skew(np.dot(C, f) * dt)
+        A[3:6, 12:15] = -C * dt
+        A[6:9, 9:12] = -CJ
+        W[3:6, 0:3] = C * dt
+        W[6:9, 3:6] = CJ
+        return x_new, np.dot(np.dot(A, P), A.T) + np.dot(np.dot(W, Q), W.T)
+
+
+def error_state_update(x, P, z, h, H, R):
+    """Textbook update of model bias's error state: ``δx = K (z − h)``, ``q ← δq(δθ) ⊗ q``, the
+    other states plus their error, Joseph-form P with its attitude rows turned by ``J_l(δθ)``."""
+    S = np.dot(np.dot(H, P), H.T) + R
+    K = np.dot(np.dot(P, H.T), np.linalg.inv(S))
+    dx = np.dot(K, z - h)
+    L = np.eye(len(dx)) - np.dot(K, H)
+    P_new = np.dot(np.dot(L, P), L.T) + np.dot(np.dot(K, R), K.T)
+    G = np.eye(len(dx))
+    G[6:9, 6:9] = left_jacobian(dx[6:9])
+    P_new = np.dot(np.dot(G, P_new), G.T)
+    dq, _ = delta_quat_jacobian(dx[6:9])
+    x_new = np.concatenate([x[:6] + dx[:6], np.dot(quat_right(x[6:10]), dq), x[10:] + dx[9:]])
+    return x_new, 0.5 * (P_new + P_new.T)
+
+
+def gps_error_update(x, P, z, sigma_xy, sigma_z):
+    H = np.hstack([np.eye(3), np.zeros((3, len(x) - 4))])
+    R = np.diag([sigma_xy**2, sigma_xy**2, sigma_z**2])
+    return error_state_update(x, P, z, x[0:3], H, R)
+
+
+def sonar_tilt_error_update(x, P, range_m, sigma):
+    """Model bias's sonar, slant range ``−p_d / c_d`` with c the body z axis in NED (C's third
+    column, ``c_d = R₃₃``); a NED rotation δθ turns c by ``δθ × c``, so ``∂c_d/∂δθ = (c_e, −c_n, 0)``."""
     p_d = x[2]
-    w, qx, qy, qz = x[6:10]
-    r33 = w * w - qx * qx - qy * qy + qz * qz
-    H = np.zeros((1, len(x)))
-    H[0, 2] = -1.0 / r33
-    H[0, 6:10] = p_d / r33**2 * 2.0 * np.array([w, -qx, -qy, qz])
-    return update(x, P, np.array([range_m]), np.array([-p_d / r33]), H, np.array([[sigma**2]]))
+    c = dcm(x[6:10])[:, 2]
+    H = np.zeros((1, len(x) - 1))
+    H[0, 2] = -1.0 / c[2]
+    H[0, 6:9] = p_d / c[2] ** 2 * np.array([c[1], -c[0], 0.0])
+    return error_state_update(x, P, np.array([range_m]), np.array([-p_d / c[2]]), H, np.array([[sigma**2]]))

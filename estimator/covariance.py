@@ -1,5 +1,9 @@
 """The filter's covariance bookkeeping as pure functions: the initial P, widening, the health
-check, and the pose/velocity covariances the ODOMETRY message carries."""
+check, and the pose/velocity covariances the ODOMETRY message carries.
+
+P is over x for the thesis (additive quaternion) and over the error state δx for model bias
+(attitude as a NED rotation error δθ, estimator/error_state.py); a P one row shorter than x is
+the error state's."""
 
 from __future__ import annotations
 
@@ -7,9 +11,10 @@ import math
 
 import numpy as np
 
+from mavnav.estimator.error_state import dq_dtheta
 from mavnav.estimator.options import InitialSigmas
 from mavnav.estimator.quaternion import euler_jacobian, quat_left_matrix
-from mavnav.estimator.state import EARTH_FIELD, MAG_BIAS, POS, QUAT, VEL, StateLayout
+from mavnav.estimator.state import ACCEL_BIAS, EARTH_FIELD, ERR_ATT, GYRO_BIAS, MAG_BIAS, POS, QUAT, VEL, StateLayout
 
 POS_VAR_LIMIT_M2 = 1.0e10     # covariance blow-up thresholds that trigger a reset
 VEL_VAR_LIMIT = 1.0e6
@@ -17,26 +22,37 @@ UNSET_FIELD_VAR_G2 = 1.0      # the earth-field states before their first sample
 
 
 def initial_covariance(layout: StateLayout, x: np.ndarray, s: InitialSigmas) -> np.ndarray:
-    """P at a start or a divergence reset: independent blocks from the initial σ."""
-    P = np.zeros((layout.size, layout.size))
+    """P at a start or a divergence reset: independent blocks from the initial σ.
+
+    Attitude: roll/pitch σ about two axes and yaw σ about the third, body axes for the thesis's
+    quaternion block (plus its norm direction), NED axes for model bias's δθ (level: the same).
+    """
+    P = np.zeros((layout.cov_size, layout.cov_size))
     P[POS, POS] = np.diag([s.pos_m ** 2, s.pos_m ** 2, (s.pos_m if s.pos_down_m is None else s.pos_down_m) ** 2])
     P[VEL, VEL] = np.eye(3) * s.vel_m_s ** 2
-    q = x[QUAT]
-    xi = quat_left_matrix(q)[:, 1:]   # δq ≈ ½ Ξ δθ for a small body rotation δθ
     att_var = np.diag([s.roll_pitch_rad ** 2, s.roll_pitch_rad ** 2, s.yaw_rad ** 2])
-    P[QUAT, QUAT] = 0.25 * xi @ att_var @ xi.T + s.quat_norm ** 2 * np.outer(q, q)
+    if layout.multiplicative:
+        P[ERR_ATT, ERR_ATT] = att_var
+    else:
+        q = x[QUAT]
+        xi = quat_left_matrix(q)[:, 1:]   # δq ≈ ½ Ξ δθ for a small body rotation δθ
+        P[QUAT, QUAT] = 0.25 * xi @ att_var @ xi.T + s.quat_norm ** 2 * np.outer(q, q)
     if layout.has_bias:
-        P[10:13, 10:13] = np.eye(3) * s.gyro_bias_rad_s ** 2
-        P[13:16, 13:16] = np.eye(3) * s.accel_bias_m_s2 ** 2
+        gb, ab = layout.cov_slice(GYRO_BIAS), layout.cov_slice(ACCEL_BIAS)
+        P[gb, gb] = np.eye(3) * s.gyro_bias_rad_s ** 2
+        P[ab, ab] = np.eye(3) * s.accel_bias_m_s2 ** 2
     if layout.has_mag_field:
-        P[EARTH_FIELD, EARTH_FIELD] = np.eye(3) * UNSET_FIELD_VAR_G2
-        P[MAG_BIAS, MAG_BIAS] = np.eye(3) * s.mag_bias_g ** 2
+        ef, mb = layout.cov_slice(EARTH_FIELD), layout.cov_slice(MAG_BIAS)
+        P[ef, ef] = np.eye(3) * UNSET_FIELD_VAR_G2
+        P[mb, mb] = np.eye(3) * s.mag_bias_g ** 2
     return P
 
 
 def widened(P: np.ndarray, q: np.ndarray, att_sigma_rad: float, vel_sigma_m_s: float,
-            pos_sigma_m: float) -> np.ndarray:
-    """P with at least these σ (rad per body axis, m/s, m); variances already larger are kept.
+            pos_sigma_m: float, error_state: bool = False) -> np.ndarray:
+    """P with at least these σ (rad per attitude axis, m/s, m); variances already larger are kept.
+
+    Attitude axes: body for the thesis's quaternion block, NED for an error-state P (δθ).
 
     For an input known to be wrong by an unknown amount (a saturated IMU): the propagation went on
     with clipped readings, so the state may be far off; wide variances let the next GPS and
@@ -47,7 +63,10 @@ def widened(P: np.ndarray, q: np.ndarray, att_sigma_rad: float, vel_sigma_m_s: f
     for block, sigma in ((POS, pos_sigma_m), (VEL, vel_sigma_m_s)):
         idx = np.arange(block.start, block.stop)
         P[idx, idx] += np.maximum(0.0, sigma * sigma - P[idx, idx])
-    if att_sigma_rad > 0.0:
+    if att_sigma_rad > 0.0 and error_state:      # δθ's own variances
+        idx = np.arange(ERR_ATT.start, ERR_ATT.stop)
+        P[idx, idx] += np.maximum(0.0, att_sigma_rad * att_sigma_rad - P[idx, idx])
+    elif att_sigma_rad > 0.0:
         xi = quat_left_matrix(q)[:, 1:]        # δq = ½ Ξ δθ, δθ = 2 Ξᵀ δq (unit q)
         att_var = 4.0 * np.diagonal(xi.T @ P[QUAT, QUAT] @ xi)
         extra = np.maximum(0.0, att_sigma_rad * att_sigma_rad - att_var)
@@ -73,23 +92,28 @@ def healthy(P: np.ndarray) -> bool:
 
 
 def pose_covariance(x: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
-    J = euler_jacobian(x[QUAT])          # only position and q enter: small blocks
-    cross = P[POS, QUAT] @ J.T
+    """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q
+    (error state: times ∂q/∂δθ, the 3×3 ``∂euler/∂δθ``)."""
+    J = euler_jacobian(x[QUAT])          # only position and attitude enter: small blocks
+    att = QUAT
+    if P.shape[0] < len(x):
+        J, att = np.dot(J, dq_dtheta(x[QUAT])), ERR_ATT
+    cross = P[POS, att] @ J.T
     C = np.empty((6, 6))
     C[0:3, 0:3] = P[POS, POS]
     C[0:3, 3:6] = cross
     C[3:6, 0:3] = cross.T
-    C[3:6, 3:6] = J @ P[QUAT, QUAT] @ J.T
+    C[3:6, 3:6] = J @ P[att, att] @ J.T
     return C
 
 
-def velocity_covariance(P: np.ndarray, gyro_sigma_rad_s, has_bias: bool) -> np.ndarray:
-    """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
+def velocity_covariance(P: np.ndarray, gyro_sigma_rad_s, gyro_bias_cov: slice | None) -> np.ndarray:
+    """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias
+    (``gyro_bias_cov``: the gyro bias's rows of P, None without bias states)."""
     C = np.zeros((6, 6))
     C[0:3, 0:3] = P[VEL, VEL]
     rate_var = np.square(gyro_sigma_rad_s)
-    if has_bias:
-        rate_var = rate_var + np.diagonal(P)[10:13]
+    if gyro_bias_cov is not None:
+        rate_var = rate_var + np.diagonal(P)[gyro_bias_cov]
     C[3:6, 3:6] = np.diag(rate_var)
     return C

@@ -17,7 +17,7 @@ import operator
 
 import numpy as np
 
-from mavnav.estimator import covariance, fuse_mag3, kalman
+from mavnav.estimator import covariance, error_state, fuse_mag3, kalman
 from mavnav.estimator.bias_inhibit import AccelBiasInhibit, InhibitLimits
 from mavnav.estimator.covariance import POS_VAR_LIMIT_M2
 from mavnav.estimator.ekf_outputs import EkfOutputs
@@ -43,7 +43,8 @@ DEFAULT_OPTIONS, DEFAULT_SIGMAS = EkfOptions(), InitialSigmas()   # frozen: safe
 
 class Ekf(EkfResets, EkfOutputs):
     """Extended Kalman filter for model ``thesis`` (10 states) or ``bias`` (16 states; 22 with
-    3-axis magnetometer fusion, ``options.mag_fusion = "3axis"``)."""
+    3-axis magnetometer fusion, ``options.mag_fusion = "3axis"``; attitude as an error state: P is
+    15×15 / 21×21 over δθ, x keeps the nominal quaternion, estimator/error_state.py)."""
 
     def __init__(self, options: EkfOptions = DEFAULT_OPTIONS, params: FilterParams = FilterParams()) -> None:
         self.options = options
@@ -53,7 +54,9 @@ class Ekf(EkfResets, EkfOutputs):
         n = self.layout.size
         self.x = np.zeros(n)
         self.x[6] = 1.0
-        self.P = np.eye(n)
+        self.P = np.eye(self.layout.cov_size)    # model bias: over the error state (estimator/error_state.py)
+        self._mult = self.layout.multiplicative
+        self._zero_dx = np.zeros(self.layout.cov_size)
         self.initialized = False
         self.reset_counter = 0
         self.failure_resets = 0      # divergence and GPS gate-timeout resets, not a sonar height re-admission
@@ -71,8 +74,9 @@ class Ekf(EkfResets, EkfOutputs):
         self._steps = 0
         self._updates = 0
         self._plans: dict[str, FusionPlan] = {}
-        self._frozen_kinematic = None if options.update_attitude else QUAT   # thesis §4.4.1 option
-        self._abl = AccelBiasInhibit(ACCEL_BIAS.start, options.abl_decorrelate) if self.layout.has_bias else None
+        self._frozen_kinematic = None if options.update_attitude else self.layout.att_cov   # thesis §4.4.1 option
+        self._abl = (AccelBiasInhibit(self.layout.cov_slice(ACCEL_BIAS).start, options.abl_decorrelate)
+                     if self.layout.has_bias else None)
         self._abl_limits = _inhibit_limits(params)
 
     # -- set-up --------------------------------------------------------------------------------
@@ -253,7 +257,8 @@ class Ekf(EkfResets, EkfOutputs):
 
     def _new_plan(self, sensor: str, model, args: tuple = ()) -> FusionPlan:
         """Build and keep the sensor's R, constant H and gate (dropped at each parameter change)."""
-        plan = self._plans[sensor] = make_plan(sensor, model, args, self.params, self.options.gate, self.layout.size)
+        plan = self._plans[sensor] = make_plan(sensor, model, args, self.params, self.options.gate, self.layout.size,
+                                               self.layout.cov_size)
         return plan
 
     def _refuse(self, sensor: str, t_us: int, m: int, reason: str) -> FusionStatus:
@@ -273,14 +278,16 @@ class Ekf(EkfResets, EkfOutputs):
         plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
             k, sign = plan.selection[0].start, plan.selection[1]
-            y = z - sign * float(x[k])
+            y = z - sign * float(x[plan.x_selection.start])
             hp, s = P[k], float(P[k, k]) + plan.r_diag[0] * r_scale     # sign-free: see kalman.selection_of
         else:
             if plan.H is None:
                 h, hrow = model.predict_and_jacobian(x, self.layout.size, *args)
+                if self._mult:
+                    hrow = error_state.error_row(hrow, x[QUAT])     # H_δθ = H_q ∂q/∂δθ
             else:
                 hrow = plan.H[0]
-                h = float(hrow.dot(x))
+                h = float(plan.H_state[0].dot(x))
             y, sign = z - h, 1.0
             hp = np.dot(hrow, P)
             s = float(hp.dot(hrow)) + plan.r_diag[0] * r_scale
@@ -291,7 +298,11 @@ class Ekf(EkfResets, EkfOutputs):
         ratio = y * y / s / plan.threshold
         if plan.gating and not ratio <= 1.0:
             return self._gated(sensor, t_us, (y,), (s,), ratio)
-        x_new, P_new = kalman.joseph_update_scalar(x, P, sign * y, hp, s, frozen)
+        if self._mult:
+            dx, P_new = kalman.joseph_update_scalar(self._zero_dx, P, sign * y, hp, s, frozen)
+            x_new, P_new = error_state.corrected(x, dx, P_new)
+        else:
+            x_new, P_new = kalman.joseph_update_scalar(x, P, sign * y, hp, s, frozen)
         return self._accept(sensor, t_us, x_new, P_new, (y,), (s,), ratio)
 
     def _fuse_vector(self, sensor: str, model, z: np.ndarray, t_us: int, frozen: slice | None,
@@ -309,10 +320,15 @@ class Ekf(EkfResets, EkfOutputs):
         plan = self._plans.get(sensor) or self._new_plan(sensor, model, args)
         if plan.selection is not None:
             states, sign = plan.selection
-            HP, S_rows, hs = P[states], P[states, states].tolist(), x[states].tolist()   # sign: kalman.selection_of
+            HP, S_rows, hs = P[states], P[states, states].tolist(), x[plan.x_selection].tolist()   # kalman.selection_of
         else:
-            H = model.jacobian(x, self.layout.size, *args) if plan.H is None else plan.H
-            hs = (model.predict(x, *args) if plan.H is None else np.dot(H, x)).tolist()
+            if plan.H is None:
+                H = model.jacobian(x, self.layout.size, *args)
+                hs = model.predict(x, *args).tolist()
+                if self._mult:
+                    H = error_state.error_jacobian(H, x[QUAT])     # H_δθ = H_q ∂q/∂δθ
+            else:
+                H, hs = plan.H, np.dot(plan.H_state, x).tolist()
             HP, HPH = kalman.projected_covariance(P, H)
             S_rows, sign = HPH.tolist(), 1.0
         innovation = tuple(map(operator.sub, zs, hs))
@@ -325,7 +341,11 @@ class Ekf(EkfResets, EkfOutputs):
         ratio = nis / plan.threshold
         if plan.gating and not ratio <= 1.0:
             return self._gated(sensor, t_us, innovation, innovation_var, ratio)
-        x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
+        if self._mult:
+            dx, P_new = kalman.joseph_update(self._zero_dx, P, HP, G, S_half, frozen)
+            x_new, P_new = error_state.corrected(x, dx, P_new)
+        else:
+            x_new, P_new = kalman.joseph_update(x, P, HP, G, S_half, frozen)
         return self._accept(sensor, t_us, x_new, P_new, innovation, innovation_var, ratio)
 
     def _with_inhibited(self, frozen: slice | None):

@@ -7,7 +7,7 @@ import numpy as np
 
 from mavnav.estimator import covariance
 from mavnav.estimator.quaternion import euler_from_quat
-from mavnav.estimator.state import POS, QUAT, VEL
+from mavnav.estimator.state import GYRO_BIAS, POS, QUAT, VEL
 
 
 class EkfOutputs:
@@ -36,9 +36,10 @@ class EkfOutputs:
         return gyro - self.x[10:13] if self.layout.has_bias else gyro
 
     def pose_covariance(self) -> np.ndarray:
-        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q."""
+        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q (∂q/∂δθ for model bias)."""
         return covariance.pose_covariance(self.x, self.P)
 
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
-        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)
+        gyro_bias = self.layout.cov_slice(GYRO_BIAS) if self.layout.has_bias else None
+        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, gyro_bias)

@@ -19,10 +19,12 @@ class EkfResets:
     """Reset methods; the attributes they use (x, P, counters, sigmas) are the Ekf's."""
 
     def widen(self, att_sigma_rad: float = 0.0, vel_sigma_m_s: float = 0.0, pos_sigma_m: float = 0.0) -> None:
-        """Make the filter at least this uncertain: σ of each body-axis attitude angle (rad), each
+        """Make the filter at least this uncertain: σ of each attitude axis (rad; body axes for the
+        thesis, NED for model bias's δθ), each
         NED velocity (m/s) and each position axis (m) (:func:`mavnav.estimator.covariance.widened`)."""
         if self.initialized:
-            self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m)
+            self.P = covariance.widened(self.P, self.x[QUAT], att_sigma_rad, vel_sigma_m_s, pos_sigma_m,
+                                        self.layout.multiplicative)
 
     def _divergence_reset(self, reason: str, t_us: int = 0) -> None:
         jump_p = float(np.linalg.norm(self.x[POS] - self._last_good_x[POS]))

@@ -34,31 +34,36 @@ from mavnav.estimator.covariance import pose_covariance
 from mavnav.estimator.lever_arm import rotated_arm
 from mavnav.estimator.measurements import mag_declination, mag_field
 from mavnav.estimator.measurements.mag_yaw import disturbance_scale, yaw_from_magnetometer
-from mavnav.estimator.quaternion import euler_from_quat, wrap_pi
-from mavnav.estimator.state import EARTH_FIELD, MAG_BIAS, QUAT
+from mavnav.estimator.quaternion import euler_from_quat, quat_to_dcm, wrap_pi
+from mavnav.estimator.state import EARTH_FIELD, ERR_ATT, ERR_EARTH_FIELD, ERR_MAG_BIAS, MAG_BIAS, QUAT
 
 FIELD_MODEL, DECLINATION_MODEL = mag_field, mag_declination   # the measurement models the filter fuses
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """``[v]×``, with ``[v]× u = v × u``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def field_state_reset(x: np.ndarray, P: np.ndarray, mag_frd: np.ndarray, field_var_g2: float):
     """``(x⁺, P⁺)`` with the earth-field states set from one sample, fresh arrays.
 
-    ``E = g(q, b) = C_bn(q) (m − b)``; every other state is kept. Linearised,
-    ``P⁺ = G P Gᵀ + C R Cᵀ`` where G is the identity except E's rows, ``[∂g/∂q, −C, 0]``, and R
+    ``E = g(q, b) = C_bn(q) (m − b)``; every other state is kept. Linearised over the error state
+    (P's δθ is a NED rotation, estimator/error_state.py: ``δE = −[E]× δθ − C δb``),
+    ``P⁺ = G P Gᵀ + C R Cᵀ`` where G is the identity except δE's rows, ``[−[E]×, −C, 0]``, and R
     the sample's noise (``field_var_g2`` per axis, G²).
     """
     m = np.asarray(mag_frd, dtype=float) - x[MAG_BIAS]
-    earth, jac_q = rotated_arm(x[QUAT], m)
-    c_bn = np.column_stack([rotated_arm(x[QUAT], e)[0] for e in np.eye(3)])
-    n = len(x)
-    G = np.eye(n)
-    G[EARTH_FIELD] = 0.0
-    G[EARTH_FIELD, QUAT] = jac_q
-    G[EARTH_FIELD, MAG_BIAS] = -c_bn
+    c_bn = quat_to_dcm(x[QUAT])
+    earth = c_bn @ m
+    G = np.eye(P.shape[0])
+    G[ERR_EARTH_FIELD] = 0.0
+    G[ERR_EARTH_FIELD, ERR_ATT] = -skew(earth)
+    G[ERR_EARTH_FIELD, ERR_MAG_BIAS] = -c_bn
     x_new = x.copy()
     x_new[EARTH_FIELD] = earth
     P_new = G @ P @ G.T
-    P_new[EARTH_FIELD, EARTH_FIELD] += field_var_g2 * (c_bn @ c_bn.T)
+    P_new[ERR_EARTH_FIELD, ERR_EARTH_FIELD] += field_var_g2 * (c_bn @ c_bn.T)
     return x_new, 0.5 * (P_new + P_new.T)
 
 

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mavnav.estimator import kalman
+from mavnav.estimator import error_state, kalman
 from mavnav.estimator.gate import chi2_threshold
 from mavnav.estimator.params import FilterParams
 
@@ -24,8 +24,10 @@ class FusionPlan(NamedTuple):
     Attributes
     ----------
     R : (m, m) measurement noise covariance; r_diag : its diagonal as floats (R is diagonal)
-    H : (m, n) constant Jacobian of a linear model, None when H depends on x
-    selection : ``(states, sign)`` when H only selects states (:func:`mavnav.estimator.kalman.selection_of`)
+    H : (m, n) constant Jacobian of a linear model over P's states (model bias: the error state),
+        None when H depends on x; H_state : the same over x (``h(x) = H_state x``)
+    selection : ``(states, sign)`` when H only selects states (:func:`mavnav.estimator.kalman.selection_of`),
+        states in P's rows; x_selection : the same states' slice of x
     threshold : chi-square NIS threshold the test ratio is divided by
     gating : whether a test ratio above 1 refuses the measurement
     """
@@ -36,14 +38,23 @@ class FusionPlan(NamedTuple):
     selection: tuple[slice, float] | None
     threshold: float
     gating: bool
+    H_state: np.ndarray | None
+    x_selection: slice | None
 
 
-def make_plan(sensor: str, model, args: tuple, params: FilterParams, gate: bool, n: int) -> FusionPlan:
-    """Plan for ``model`` (a module of estimator.measurements) called with extra ``args``."""
+def make_plan(sensor: str, model, args: tuple, params: FilterParams, gate: bool, n: int,
+              n_cov: int | None = None) -> FusionPlan:
+    """Plan for ``model`` (a module of estimator.measurements) called with extra ``args``; x has n
+    states, P ``n_cov`` (default n; n − 1: attitude as an error state)."""
     R = model.noise(params)
     if np.count_nonzero(R - np.diag(np.diagonal(R))):
         raise ValueError(f"{sensor}: the updates assume independent measurement noises (a diagonal R)")
-    H = model.jacobian(np.zeros(n), n, *args) if model.is_linear(*args) else None
+    H_state = model.jacobian(np.zeros(n), n, *args) if model.is_linear(*args) else None
+    H = H_state
+    if H_state is not None and n_cov is not None and n_cov != n:
+        H = error_state.error_jacobian(H_state, None)      # a linear model has no quaternion columns
     selection = None if H is None else kalman.selection_of(H)
+    x_selection = None if selection is None else kalman.selection_of(H_state)[0]
     threshold = chi2_threshold(params.gate_sigma if gate else REPORT_GATE_SIGMA, R.shape[0])
-    return FusionPlan(R, np.diagonal(R).tolist(), H, selection, threshold, gate and params.gate_sigma > 0)
+    return FusionPlan(R, np.diagonal(R).tolist(), H, selection, threshold, gate and params.gate_sigma > 0,
+                      H_state, x_selection)

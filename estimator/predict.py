@@ -7,7 +7,8 @@ With the IMU as the input ``u = (ω̃, f̃)`` and its noise ``w = (w_f, w_ω)`` 
 - ``q ← q ⊗ Δq(ω dt)``, ``Δq(φ) = [cos(|φ|/2), sin(|φ|/2) φ/|φ|]``
 - model ``bias``: ``ω = ω̃ − b_g``, ``f = f̃ − b_a``; the biases are random walks.
 
-``P⁻ = A P Aᵀ + W Q Wᵀ`` with ``A = ∂f/∂x`` and ``W = ∂f/∂w`` in closed form and
+``P⁻ = A P Aᵀ + W Q Wᵀ`` with ``A = ∂f/∂x`` and ``W = ∂f/∂w`` in closed form (model ``bias``:
+over the error state ``δx``, attitude as a NED rotation error, estimator/error_state.py) and
 ``Q = diag(σ_f², σ_ω², σ_rw² dt…)``: the IMU's six inputs, then one random walk per state after
 the ten kinematic ones (the biases; any further constant state a layout appends is handled the
 same way with no new code here: its row of A is the identity and its column of W a unit vector).
@@ -29,7 +30,7 @@ from mavnav.estimator.conventions import STANDARD_GRAVITY_M_S2
 from mavnav.estimator.state import StateLayout
 
 _G = STANDARD_GRAVITY_M_S2
-KINEMATIC_STATES = 10     # p, v, q: the rows of A that change each step
+KINEMATIC_STATES = 10     # p, v, q: the x states the strapdown moves (9 error states: δp, δv, δθ)
 IMU_INPUTS = 6            # w_f, w_ω: the first columns of W
 
 
@@ -41,6 +42,14 @@ def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool) -> tuple
     formed times dt, ``q ⊗ Δq = c q + s (q ⊗ (0, φ))`` and ``G = ∂q⁺/∂ω`` reuse that product
     (column j of ``Q_L(q) ∂Δq/∂φ`` is ``φ_j (k r − h q) + s q ⊗ (0, e_j)``), and ∂(R f)/∂q has
     six distinct entries besides ``v·f``.
+
+    Model bias (``has_bias``): A and W are over the error state (estimator/error_state.py), δθ a
+    NED rotation. With ``u = R f dt`` the specific force's velocity change (m/s):
+    ``∂δv⁺/∂δθ = −[u]×``, ``∂δθ⁺/∂δθ = I`` (a constant entry: the earth-frame error does not turn
+    with the body), ``∂δv⁺/∂δb_a = −R dt``, and for a body-rate change ε,
+    ``q ⊗ exp(φ + ε dt) = exp(R J_l(φ) ε dt) ⊗ q ⊗ exp(φ)``, so ``∂δθ⁺/∂δb_g = −R J_l(φ) dt`` with
+    J_l the left Jacobian of SO(3) (estimator/error_state.left_jacobian); W's columns are ``R dt``
+    and ``R J_l dt``. The x update is the same strapdown as the thesis's.
     """
     pn, pe, pd, vn, ve, vd, w, qx, qy, qz = xs[:10]
     gx, gy, gz = gyro
@@ -78,6 +87,32 @@ def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool) -> tuple
         vd + r20 * ax + r21 * ay + r22 * az + _G * dt,
         c * w + s * rw, c * qx + s * rx, c * qy + s * ry, c * qz + s * rz,
     ]
+    if has_bias:      # the error state's entries (docstring); one function: numba compiles this one
+        x_new.extend(xs[10:16])
+        un, ue, ud = r00 * ax + r01 * ay + r02 * az, r10 * ax + r11 * ay + r12 * az, r20 * ax + r21 * ay + r22 * az
+        if n2 < 1e-4:     # J_l's coefficients by series, exact to ~1e-15 at these |φ|
+            ja = 0.5 - n2 / 24.0 + n2 * n2 / 720.0
+            jb = 1.0 / 6.0 - n2 / 120.0 + n2 * n2 / 5040.0
+        else:             # 1 − cos|φ| = 2 s² |φ|², sin|φ| = 2 s c |φ|
+            ja = 2.0 * s * s
+            jb = (1.0 - 2.0 * s * c) / n2
+        jd = 1.0 - jb * n2
+        bxy, bxz, byz = jb * px * py, jb * px * pz, jb * py * pz
+        j00, j01, j02 = jd + jb * px * px, bxy - ja * pz, bxz + ja * py
+        j10, j11, j12 = bxy + ja * pz, jd + jb * py * py, byz - ja * px
+        j20, j21, j22 = bxz - ja * py, byz + ja * px, jd + jb * pz * pz
+        rdt = [r00, r01, r02, r10, r11, r12, r20, r21, r22]
+        rj = [     # R(q) J_l(φ) dt
+            r00 * j00 + r01 * j10 + r02 * j20, r00 * j01 + r01 * j11 + r02 * j21, r00 * j02 + r01 * j12 + r02 * j22,
+            r10 * j00 + r11 * j10 + r12 * j20, r10 * j01 + r11 * j11 + r12 * j21, r10 * j02 + r11 * j12 + r12 * j22,
+            r20 * j00 + r21 * j10 + r22 * j20, r20 * j01 + r21 * j11 + r22 * j21, r20 * j02 + r21 * j12 + r22 * j22,
+        ]
+        vals = [dt, dt, dt, 0.0, ud, -ue, -ud, 0.0, un, ue, -un, 0.0]      # −[u]×
+        vals += rdt
+        vals += rj
+        vals += [-v for v in rj]
+        vals += [-v for v in rdt]
+        return x_new, vals
     # ∂(R(q) f)/∂q · dt: ∂/∂w = 2(w f + v×f); ∂/∂v = 2(v·f) I + 2 v fᵀ − 2 f vᵀ − 2 w [f]×
     fx, fy, fz = d2 * ax, d2 * ay, d2 * az
     vf = qx * fx + qy * fy + qz * fz
@@ -93,42 +128,45 @@ def _step(xs: list, gyro: list, accel: list, dt: float, has_bias: bool) -> tuple
         px * hy + sz, py * hy + sw, pz * hy - sx,
         px * hz - sy, py * hz + sx, pz * hz + sw,
     ]
-    rdt = [r00, r01, r02, r10, r11, r12, r20, r21, r22]
     vals = [
         dt, dt, dt,
         a0, vf, a2, a3, b0, -a2, vf, b3, c0, -a3, -b3, vf,
         c, -dx, -dy, -dz, dx, c, dz, -dy, dy, -dz, c, dx, dz, dy, -dx, c,     # ∂(q ⊗ Δq)/∂q = Q_R(Δq)
     ]
-    vals += rdt
+    vals += [r00, r01, r02, r10, r11, r12, r20, r21, r22]
     vals += g
-    if has_bias:      # ∂/∂b_g = −G, ∂/∂b_a = −R dt
-        x_new.extend(xs[10:16])
-        vals += [-v for v in g]
-        vals += [-v for v in rdt]
     return x_new, vals
 
 
 @lru_cache(maxsize=8)
 def _m_indices(n: int, m: int, has_bias: bool) -> np.ndarray:
-    """Flat indices (row-major, n × (n+m)) in ``[A W]`` of the entries :func:`_step` fills, in its order."""
+    """Flat indices (row-major, n × (n+m)) in ``[A W]`` of the entries :func:`_step` fills, in its order.
+
+    n is P's size: x's for the thesis, the error state's (x's − 1) for model bias."""
     w = n + m
     idx = [0 * w + 3, 1 * w + 4, 2 * w + 5]
+    if has_bias:          # δp δv δθ δb_g δb_a: see _step
+        idx += [r * w + c for r in range(3, 6) for c in range(6, 9)]
+        idx += [r * w + n + c for r in range(3, 6) for c in range(0, 3)]
+        idx += [r * w + n + c for r in range(6, 9) for c in range(3, 6)]
+        idx += [r * w + c for r in range(6, 9) for c in range(9, 12)]
+        idx += [r * w + c for r in range(3, 6) for c in range(12, 15)]
+        return np.array(idx)
     idx += [r * w + c for r in range(3, 6) for c in range(6, 10)]
     idx += [r * w + c for r in range(6, 10) for c in range(6, 10)]
     idx += [r * w + n + c for r in range(3, 6) for c in range(0, 3)]
     idx += [r * w + n + c for r in range(6, 10) for c in range(3, 6)]
-    if has_bias:
-        idx += [r * w + c for r in range(6, 10) for c in range(10, 13)]
-        idx += [r * w + c for r in range(3, 6) for c in range(13, 16)]
     return np.array(idx)
 
 
 def _m_template(n: int, m: int) -> np.ndarray:
-    """``[A W]`` with its constant entries: A's identity, W's unit column for each random-walk state."""
+    """``[A W]`` with its constant entries: A's identity, W's unit column for each random-walk state
+    (the last ``m − 6`` of P's n: the biases and any further constant state)."""
     M = np.zeros((n, n + m))
     M[:, :n] = np.eye(n)
-    rw = range(KINEMATIC_STATES, n)
-    M[rw, [n + IMU_INPUTS + i - KINEMATIC_STATES for i in rw]] = 1.0
+    kinematic = n + IMU_INPUTS - m
+    rw = range(kinematic, n)
+    M[rw, [n + IMU_INPUTS + i - kinematic for i in rw]] = 1.0
     return M
 
 def noise_inputs(layout: StateLayout) -> int:
@@ -138,8 +176,9 @@ def noise_inputs(layout: StateLayout) -> int:
 
 def propagate_state_and_jacobians(x: np.ndarray, gyro_rad_s: np.ndarray, accel_m_s2: np.ndarray, dt_s: float,
                                   layout: StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``f(x, u)``, ``A = ∂f/∂x`` (n×n) and ``W = ∂f/∂w`` (n×m), fresh arrays."""
-    n, m = layout.size, noise_inputs(layout)
+    """``f(x, u)``, ``A = ∂f/∂x`` (n×n) and ``W = ∂f/∂w`` (n×m), fresh arrays; n is P's size
+    (model bias: ``A = ∂δx⁺/∂δx`` over the error state, estimator/error_state.py)."""
+    n, m = layout.cov_size, noise_inputs(layout)
     xs, vals = _step(x.tolist(), gyro_rad_s.tolist(), accel_m_s2.tolist(), float(dt_s), layout.has_bias)
     M = _m_template(n, m)
     M.put(_m_indices(n, m, layout.has_bias), vals)
@@ -187,9 +226,10 @@ class Propagator:
 
     def __init__(self, layout: StateLayout) -> None:
         self.layout = layout
-        n, m = layout.size, noise_inputs(layout)
+        n, m = layout.cov_size, noise_inputs(layout)
         self._has_bias = layout.has_bias
         self._n = n
+        self._x_size = layout.size
         self._M = _m_template(n, m)
         self._Mt = self._M.T            # a view: follows every put
         self._half = np.zeros((n + m, n + m))
@@ -215,8 +255,7 @@ class Propagator:
     def step(self, x: np.ndarray, P: np.ndarray, gyro: list, accel: list, dt_s: float):
         """Returns fresh ``(x⁻ list, P⁻ array)``; the caller checks the list before keeping it."""
         xs, vals = _step(x.tolist(), gyro, accel, dt_s, self._has_bias)
-        n = self._n
-        if len(xs) < n:
+        if len(xs) < self._x_size:
             xs += x[len(xs):].tolist()   # constant states a layout appends after the model's own
         M = self._M
         M.put(self._m_idx, vals)

@@ -54,17 +54,17 @@ def _kernel_loaded():
 
     The estimator reads no clock; benchmarks/estimator_speed.py times this start cost."""
     kernel = importlib.import_module(KERNEL_MODULE)
-    _warm_up(kernel, 16, True)     # one signature serves every state count and model (arrays, a runtime flag)
+    _warm_up(kernel, 16, 15, True)   # one signature serves every state count and model (arrays, a runtime flag)
     log.info("estimator.compiled: numba %s predict ready (compiled at start; cache in __pycache__ next to %s)",
              importlib.import_module("numba").__version__, kernel.__file__.rsplit("/", 1)[-1])
     return kernel
 
 
-def _warm_up(kernel, n: int, has_bias: bool) -> None:
-    x = np.zeros(n)
+def _warm_up(kernel, n_x: int, n_cov: int, has_bias: bool) -> None:
+    x = np.zeros(n_x)
     x[6] = 1.0
-    work = _Work(n, 6 + n - 10, has_bias)
-    kernel.predict_into(x, np.eye(n), (0.0, 0.0, 0.0, 0.0, 0.0, -9.8), 0.001, work.floats, work.pattern)
+    work = _Work(n_cov, 6 + n_x - 10, has_bias)
+    kernel.predict_into(x, np.eye(n_cov), (0.0, 0.0, 0.0, 0.0, 0.0, -9.8), 0.001, work.floats, work.pattern)
 
 
 class _Work:
@@ -88,7 +88,7 @@ class CompiledPropagator:
 
     def __init__(self, layout: StateLayout) -> None:
         self.layout = layout
-        self._work = _Work(layout.size, noise_inputs(layout), layout.has_bias)
+        self._work = _Work(layout.cov_size, noise_inputs(layout), layout.has_bias)
         self._predict = _kernel_loaded().predict_into
 
     # The kernel (a numba dispatcher) is not copied or pickled: it is found again (parameter rollback
@@ -102,7 +102,7 @@ class CompiledPropagator:
 
     def set_noise(self, q_diag: np.ndarray) -> None:
         """Load Q's diagonal (change it whenever dt or the noise parameters change)."""
-        n = self.layout.size
+        n = self.layout.cov_size
         self._work.floats[n, n:] = q_diag
 
     def step(self, x: np.ndarray, P: np.ndarray, gyro: list, accel: list, dt_s: float):

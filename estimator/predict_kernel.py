@@ -25,7 +25,7 @@ def predict_into(x, P, imu, dt_s, work, pattern):
 
     Parameters
     ----------
-    x : (n,) state; P : (n, n) covariance (symmetric)
+    x : state (n, or n + 1 with the nominal quaternion of model bias); P : (n, n) covariance (symmetric)
     imu : 6-tuple ``(ω̃ rad/s, f̃ m/s²)``, FRD; dt_s : step, s
     work : (n+1, n+m) floats: rows ``:n`` are ``M = [A W]`` with its constant entries, row n holds
         Q's diagonal in columns ``n:``
@@ -36,7 +36,7 @@ def predict_into(x, P, imu, dt_s, work, pattern):
     ``P⁻ = A P Aᵀ + W Q Wᵀ`` runs over M's non-zeros only (A is mostly the identity), upper
     triangle computed and mirrored, so P⁻ is exactly symmetric as the numpy path's ``½(P⁻ + P⁻ᵀ)`` is.
     """
-    n = x.size
+    n = P.shape[0]
     width = work.shape[1]
     M = work[:n]
     has_bias = pattern[0] != 0

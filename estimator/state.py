@@ -6,6 +6,15 @@
 ``bias`` with 3-axis magnetometer fusion (:data:`BIAS_MAG3`, 22 states): then the earth's field
 in NED and the magnetometer's body-frame bias (hard iron), gauss, as in PX4 ekf2. Those six are
 constant between updates (random walks): the predict carries them without a Jacobian of their own.
+
+Covariance. ``thesis`` keeps the thesis's additive quaternion: P is over x itself (10×10).
+``bias`` carries attitude as an error state, as PX4 ekf2 does: x keeps the nominal unit
+quaternion, and P is over ``δx = [δp, δv, δθ, δb_g, δb_a (, δE, δb_m)]`` (15, or 21 states), with
+``δθ`` a rotation vector in NED (the true attitude is ``q = δq(δθ) ⊗ q̂``, ekf2's
+``quat_nominal = delta_quat * quat_nominal``). The earth frame is ekf2's choice and the simpler one
+here: the attitude error then does not rotate with the body between updates (its predict Jacobian
+is the identity), and a heading error is ``δθ_d`` at any attitude. No quaternion-norm direction
+exists in P to patch (estimator/error_state.py).
 """
 
 from __future__ import annotations
@@ -21,6 +30,12 @@ EARTH_FIELD = slice(16, 19)
 MAG_BIAS = slice(19, 22)
 POS_D = 2
 Q_W = 6
+# indices in the error-state covariance of model bias: one fewer than x's after the quaternion
+ERR_ATT = slice(6, 9)
+ERR_GYRO_BIAS = slice(9, 12)
+ERR_ACCEL_BIAS = slice(12, 15)
+ERR_EARTH_FIELD = slice(15, 18)
+ERR_MAG_BIAS = slice(18, 21)
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,6 +46,27 @@ class StateLayout:
     size: int
     has_bias: bool
     has_mag_field: bool = False
+
+    @property
+    def multiplicative(self) -> bool:
+        """Attitude as an error state (P over δθ, the nominal quaternion in x): model ``bias``."""
+        return self.has_bias
+
+    @property
+    def cov_size(self) -> int:
+        """Rows of P: x's size, one fewer when the attitude is a 3-component error."""
+        return self.size - 1 if self.has_bias else self.size
+
+    @property
+    def att_cov(self) -> slice:
+        """P's attitude block: δθ (rad, NED) for model bias, the quaternion for the thesis."""
+        return ERR_ATT if self.has_bias else QUAT
+
+    def cov_slice(self, state: slice) -> slice:
+        """P's rows for the x states ``state`` (one of the slices above; not the quaternion)."""
+        if not self.has_bias or state.start < QUAT.stop:
+            return state
+        return slice(state.start - 1, state.stop - 1)
 
     @property
     def kinematic_size(self) -> int:

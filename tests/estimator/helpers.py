@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mavnav.estimator import error_state
+
 G = 9.80665
 DT = 1.0 / 819.2
 REST_ACCEL = np.array([0.0, 0.0, -G])
@@ -25,6 +27,22 @@ def numeric_jacobian(f, x0: np.ndarray, eps: float = 1e-6) -> np.ndarray:
     cols = []
     for e in np.eye(len(x0)):
         cols.append((np.asarray(f(x0 + eps * e)) - np.asarray(f(x0 - eps * e))) / (2 * eps))
+    return np.column_stack(cols)
+
+
+def numeric_error_jacobian(f, x0: np.ndarray, eps: float = 1e-6, state_valued: bool = False) -> np.ndarray:
+    """Central differences over model bias's error state: columns ∂f(x0 ⊞ δx)/∂δx_j (δθ a NED
+    rotation, estimator/error_state.py). ``state_valued``: f returns a state, differenced by ⊟
+    around ``f(x0)``, so the columns are ∂δx⁺/∂δx."""
+    ref = f(x0) if state_valued else None
+
+    def out(x):
+        y = f(x)
+        return error_state.difference(y, ref) if state_valued else np.asarray(y, dtype=float)
+
+    cols = []
+    for e in np.eye(len(x0) - 1):
+        cols.append((out(error_state.injected(x0, eps * e)) - out(error_state.injected(x0, -eps * e))) / (2 * eps))
     return np.column_stack(cols)
 
 

@@ -110,7 +110,7 @@ def test_fusion_cannot_move_an_inhibited_bias_at_rest(decorrelate):
     assert ekf.x[15] != before[2]
     np.linalg.cholesky(ekf.P)
     if not decorrelate:      # consider form: the correlations stay, so the tilt keeps the held bias's doubt
-        assert np.abs(ekf.P[13:15, 6:10]).max() > 0.0
+        assert np.abs(ekf.P[12:14, 6:9]).max() > 0.0      # P over the error state: δb_a x, y against δθ
 
 
 def test_negative_control_moving_filter_learns_horizontal_bias():

@@ -5,7 +5,7 @@ import pytest
 
 from mavnav.estimator.ekf import Ekf, EkfOptions, InitialSigmas
 from mavnav.estimator.params import FilterParams, ParamError, param_schema
-from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler
+from mavnav.estimator.quaternion import delta_quat, euler_from_quat, quat_from_euler, quat_multiply, quat_to_dcm
 from tests.estimator.helpers import DT, REST_ACCEL, assert_spd
 
 MODELS = ["thesis", "bias"]
@@ -118,7 +118,9 @@ def test_rest_with_gps_converges_and_attitude_is_observed(model):
             ekf.fuse_yaw(0.0, k)
     roll, pitch, yaw = euler_from_quat(ekf.quaternion)
     assert abs(roll) < 0.005 and abs(pitch) < 0.005 and abs(yaw) < 0.01
-    assert np.abs(ekf.position_ned - [0, 0, -0.7]).max() < 0.05
+    # what is left at 20 s is the slow decay of the start's tilt through v–θ (the filter's own σ is
+    # still 0.85 m): 0.048 m with the additive quaternion, 0.062 m with the error state (issue 15)
+    assert np.abs(ekf.position_ned - [0, 0, -0.7]).max() < 0.08
 
 
 def test_sonar_outside_range_is_refused():
@@ -179,28 +181,39 @@ def test_corruption_the_update_does_not_read_is_found_by_the_periodic_check(mode
     assert np.isfinite(ekf.P).all() and np.isfinite(ekf.x).all()
 
 
-def test_pose_covariance_maps_quaternion_covariance_to_euler():
+@pytest.mark.parametrize("model", MODELS)
+def test_pose_covariance_maps_attitude_covariance_to_euler(model):
+    """Thesis: P's quaternion block (body-axis errors at the start); bias: P's δθ, NED errors."""
     roll, pitch, yaw = 0.2, -0.1, 1.0
-    ekf = started("bias")
+    ekf = started(model)
     ekf.initialize([0, 0, 0], [0, 0, 0], quat_from_euler(roll, pitch, yaw),
                    InitialSigmas(roll_pitch_rad=0.02, yaw_rad=0.04))
     cov = np.diag(ekf.pose_covariance())[3:6]
-    # first order: body-axis errors δθ map to Euler errors through the Euler-rate matrix E
+    # first order: body-axis errors δθ_b = C_bnᵀ δθ_n map to Euler errors through the Euler-rate matrix E
     E = np.array([[1, math.sin(roll) * math.tan(pitch), math.cos(roll) * math.tan(pitch)],
                   [0, math.cos(roll), -math.sin(roll)],
                   [0, math.sin(roll) / math.cos(pitch), math.cos(roll) / math.cos(pitch)]])
-    expected = np.diag(E @ np.diag([0.02 ** 2, 0.02 ** 2, 0.04 ** 2]) @ E.T)
-    np.testing.assert_allclose(cov, expected, rtol=1e-3)
-    # and Monte Carlo through the nonlinear map agrees; copying q variances would not
+    sigma = np.diag([0.02 ** 2, 0.02 ** 2, 0.04 ** 2])
+    if model == "bias":
+        E = E @ quat_to_dcm(ekf.quaternion).T
+    np.testing.assert_allclose(cov, np.diag(E @ sigma @ E.T), rtol=1e-3)
+    # and Monte Carlo through the nonlinear map agrees; copying the attitude block's variances would not
     rng = np.random.default_rng(0)
-    samples = rng.multivariate_normal(ekf.x[6:10], ekf.P[6:10, 6:10], size=20000)
-    eulers = np.array([euler_from_quat(q / np.linalg.norm(q)) for q in samples])
+    if model == "bias":
+        dthetas = rng.multivariate_normal(np.zeros(3), ekf.P[6:9, 6:9], size=20000)
+        quats = [quat_multiply(delta_quat(d), ekf.quaternion) for d in dthetas]
+    else:
+        quats = rng.multivariate_normal(ekf.x[6:10], ekf.P[6:10, 6:10], size=20000)
+    eulers = np.array([euler_from_quat(q / np.linalg.norm(q)) for q in quats])
     np.testing.assert_allclose(cov, np.var(eulers, axis=0), rtol=0.05)
-    assert not np.allclose(cov, np.diag(ekf.P)[7:10], rtol=0.5)
+    if model == "thesis":    # (model bias's NED δθ is near the Euler errors at this small tilt)
+        assert not np.allclose(cov, np.diag(ekf.P)[7:10], rtol=0.5)
     np.testing.assert_allclose(ekf.pose_covariance()[0:3, 0:3], np.eye(3) * 9.0)
     vel = ekf.velocity_covariance()
     np.testing.assert_allclose(np.diag(vel)[0:3], 0.25)
-    assert (np.diag(vel)[3:6] > np.square(ekf.params.gyro_sigma_rad_s)).all()   # bias variance adds
+    if model == "bias":
+        np.testing.assert_allclose(np.diag(vel)[3:6], np.square(ekf.params.gyro_sigma_rad_s)   # bias variance adds
+                                   + np.diag(ekf.P)[9:12])
 
 
 @pytest.mark.parametrize("model", MODELS)

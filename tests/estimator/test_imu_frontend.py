@@ -113,7 +113,7 @@ def test_averaged_input_keeps_the_noise_per_second():
     for _ in range(4):
         a.predict((0.0, 0.0, 0.0), REST_ACCEL, dt)
     b.predict((0.0, 0.0, 0.0), REST_ACCEL, 4 * dt, 0, samples=4)
-    growth_a, growth_b = np.diagonal(a.P - p0)[3:10], np.diagonal(b.P - p0)[3:10]
+    growth_a, growth_b = np.diagonal(a.P - p0)[3:9], np.diagonal(b.P - p0)[3:9]     # δv, δθ
     np.testing.assert_allclose(growth_b, growth_a, rtol=0.02)
 
 

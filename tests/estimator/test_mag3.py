@@ -38,16 +38,13 @@ def test_field_model_turns_the_earth_field_into_the_body_and_adds_the_bias():
     assert mag_declination.predict(x)[0] == pytest.approx(math.atan2(-0.01, 0.19))
 
 
-def test_field_state_reset_covariance_is_the_linearised_map():
-    rng = np.random.default_rng(3)
-    x = random_state(rng, N)
+def test_field_state_reset_explains_the_sample_and_refuses_a_stronger_one():
+    """(Its covariance against the linearised map: tests/estimator/test_error_state.py.)"""
+    x = random_state(np.random.default_rng(3), N)
     x[6:10] = quat_from_euler(0.2, 0.1, -2.0)
-    M = rng.normal(size=(N, N))
-    P = M @ M.T * 1e-3 + np.eye(N) * 1e-4
+    P = np.eye(N - 1) * 1e-4
     mag = np.array([0.3, 0.1, 0.4])
-    x_new, P_new = field_state_reset(x, P, mag, 0.0)
-    G = numeric_jacobian(lambda z: field_state_reset(z, P, mag, 0.0)[0], x)
-    np.testing.assert_allclose(P_new, G @ P @ G.T, rtol=1e-6, atol=1e-10)
+    x_new, _ = field_state_reset(x, P, mag, 0.0)
     np.testing.assert_allclose(mag_field.predict(x_new), mag, atol=1e-12)    # the sample is explained exactly
     assert field_misfit_scale(x_new, mag) == pytest.approx(1.0)
     stronger = x[MAG_BIAS] + 1.5 * (mag - x[MAG_BIAS])

@@ -6,10 +6,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mavnav.estimator import error_state
 from mavnav.estimator.predict import Propagator, process_noise_diag, propagate, propagate_state_and_jacobians
 from mavnav.estimator.quaternion import euler_from_quat, quat_from_euler
 from mavnav.estimator.state import BIAS, BIAS_MAG3, THESIS, StateLayout
-from tests.estimator.helpers import DT, REST_ACCEL, G, numeric_jacobian, random_state
+from tests.estimator.helpers import DT, REST_ACCEL, G, numeric_error_jacobian, numeric_jacobian, random_state
 
 LAYOUTS = [THESIS, BIAS, BIAS_MAG3]
 
@@ -26,13 +27,18 @@ def test_A_and_W_against_central_differences(layout, seed, dt):
     def f_x(x):
         return propagate_state_and_jacobians(x, gyro, accel, dt, layout)[0]
 
-    np.testing.assert_allclose(A, numeric_jacobian(f_x, x0), rtol=1e-6, atol=1e-8)
+    x_ref = f_x(x0)
 
     def f_w(w):  # IMU noise enters as u + w; each random-walk state (after the 10th) takes its own step
         x_next = propagate_state_and_jacobians(x0, gyro + w[3:6], accel + w[0:3], dt, layout)[0]
         x_next[10:] += w[6:]
-        return x_next
+        return error_state.difference(x_next, x_ref) if layout.multiplicative else x_next
 
+    if layout.multiplicative:     # over the error state: ∂δx⁺/∂δx, δθ a NED rotation
+        A_num = numeric_error_jacobian(f_x, x0, state_valued=True)
+    else:
+        A_num = numeric_jacobian(f_x, x0)
+    np.testing.assert_allclose(A, A_num, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(W, numeric_jacobian(f_w, np.zeros(W.shape[1])), rtol=1e-6, atol=1e-8)
 
 
@@ -40,8 +46,8 @@ def test_A_and_W_against_central_differences(layout, seed, dt):
 def test_propagator_equals_the_plain_function(layout):
     rng = np.random.default_rng(7)
     x = random_state(rng, layout.size)
-    M = rng.normal(size=(layout.size, layout.size))
-    P = M @ M.T + np.eye(layout.size)
+    M = rng.normal(size=(layout.cov_size, layout.cov_size))
+    P = M @ M.T + np.eye(layout.cov_size)
     q = process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, layout, 1e-3, 1e-4)
     prop = Propagator(layout)
     prop.set_noise(q)
@@ -60,7 +66,7 @@ def test_a_copied_propagator_predicts_what_the_original_does(layout):
     follow their arrays (a copied numpy view is an independent array)."""
     rng = np.random.default_rng(11)
     x = random_state(rng, layout.size)
-    P = np.eye(layout.size)
+    P = np.eye(layout.cov_size)
     prop = Propagator(layout)
     prop.set_noise(process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, layout))
     prop.step(x, P, [0.1, 0.2, 0.3], REST_ACCEL.tolist(), DT)       # the copy starts from a used one
@@ -76,18 +82,18 @@ def test_a_copied_propagator_predicts_what_the_original_does(layout):
 
 def test_constant_states_appended_after_the_model_need_no_new_code():
     """Six random-walk states after model bias's 16 (the magnetometer's, say): identity rows of A,
-    unit columns of W, their own Q entries; the first 16 states move as in model bias."""
+    unit columns of W, their own Q entries; the first 16 states (15 error states) move as in model bias."""
     rng = np.random.default_rng(11)
     big = StateLayout("bias+6", 22, True)
     x = np.concatenate([random_state(rng, 16), rng.normal(size=6)])
-    M = rng.normal(size=(22, 22))
-    P = M @ M.T + np.eye(22)
+    M = rng.normal(size=(21, 21))
+    P = M @ M.T + np.eye(21)
     q = np.concatenate([process_noise_diag((0.1, 0.2, 0.3), (0.01, 0.02, 0.03), 1e-4, 1e-3, DT, BIAS),
                         rng.uniform(1e-8, 1e-6, size=6)])
     gyro, accel = rng.normal(size=3), rng.normal(size=3) + REST_ACCEL
     x16, A16, W16 = propagate_state_and_jacobians(x[:16], gyro, accel, DT, BIAS)
-    A, W = np.eye(22), np.zeros((22, 18))
-    A[:16, :16], W[:16, :12], W[16:, 12:] = A16, W16, np.eye(6)
+    A, W = np.eye(21), np.zeros((21, 18))
+    A[:15, :15], W[:15, :12], W[15:, 12:] = A16, W16, np.eye(6)
     P_ref = A @ P @ A.T + (W * q) @ W.T
     prop = Propagator(big)
     prop.set_noise(q)
@@ -104,7 +110,7 @@ def _run(layout, gyro, accel, seconds, x0=None):
     x = np.zeros(layout.size) if x0 is None else x0.copy()
     if x0 is None:
         x[6] = 1.0
-    P = np.eye(layout.size)
+    P = np.eye(layout.cov_size)
     q = np.zeros(layout.size - 4 if layout.has_bias else 6)     # 12, or 18 with the field states
     for _ in range(round(seconds / DT)):
         x, P = propagate(x, P, np.asarray(gyro, float), np.asarray(accel, float), DT, q, layout)

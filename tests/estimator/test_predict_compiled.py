@@ -40,10 +40,10 @@ def test_one_step_from_random_states_matches_numpy(layout):
     rng = np.random.default_rng(16)
     compiled, numpy_path = make_propagator(layout, "on"), Propagator(layout)
     assert type(compiled).__name__ == "CompiledPropagator"
-    n = layout.size
+    n = layout.cov_size         # P's size (model bias: the error state's)
     worst = 0.0
     for _ in range(STEPS):
-        x = random_state(rng, n)
+        x = random_state(rng, layout.size)
         L = rng.normal(size=(n, n)) * rng.uniform(1e-3, 1.0, size=n)
         P = L @ L.T + 1e-9 * np.eye(n)
         q = rng.uniform(1e-10, 1e-2, size=noise_inputs(layout))
