@@ -45,7 +45,8 @@ divergence, renormalisation, the status record), where the lean reference does a
 number of numpy calls without the checks. Rows "vs textbook formulas" time the same reference
 with A's blocks built the textbook way (np.cross, np.outer, a skew matrix, numpy norms) for scale:
 0.16–0.19× of that. Model bias predicts at the front end's 204.8 Hz (dt = 4/819.2 s, the mean
-of 4 samples) against the plain 16-state predict. The updates meet theirs by doing the
+of 4 samples) against the plain error-state predict (plain_reference.LeanErrorPredict: 15×15 over
+δθ in NED, issue 15; its blocks built with numpy, like the textbook rows). The updates meet theirs by doing the
 same Joseph-form algebra in fewer numpy calls (each costs ~0.3–0.8 µs here, whatever the size):
 H P is a slice of P's rows for the linear models, S⁻¹, the chi-square test and the factor of
 Joseph's kernel `2X − XSX` are a few dozen Python float operations (estimator/small_gain.py), and
@@ -55,7 +56,8 @@ renormalises q, watches for divergence and builds the status record. Rows "thesi
 the thesis's §4.4.1 option (position/velocity updates leave q alone): the gain is then not of the
 symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are shown for completeness
 (the goal is stated for the two models' updates). Model bias's rows are compared with the plain
-16-state update on the same state (its sonar update is tilt-corrected, so its reference is too).
+error-state update on the same state (δθ injected into q, P's attitude rows turned by J_l; its sonar
+update is tilt-corrected, so its reference is too).
 
 Rows "…, compiled" are `estimator.compiled = on` (extra `fast`, numba; estimator/predict_kernel.py):
 the same _step arithmetic compiled, and `A P Aᵀ + W Q Wᵀ` over the non-zeros of `[A W]`. Its step

@@ -24,6 +24,11 @@ from mavnav.estimator.quaternion import delta_quat, quat_multiply, quat_right_ma
 from mavnav.estimator.state import QUAT
 
 _ATT = slice(6, 9)        # δθ in P (estimator/state.ERR_ATT)
+# The additive quaternion's update counted as diverged when it moved |q| by 10 % (ekf.QUAT_NORM_TOLERANCE);
+# a correction ½δθ orthogonal to q does that at |δθ| = 2 √(1.1² − 1) ≈ 0.92 rad. The error state cannot
+# lose its norm, so the same limit is kept on the rotation itself: without it a wrecked filter (every
+# σ at its minimum, tests/reliability/test_param_safety.py) turned 170° without ever reporting a divergence.
+MAX_CORRECTION_RAD = 2.0 * math.sqrt(1.1 ** 2 - 1.0)
 
 
 def dq_dtheta(q: np.ndarray) -> np.ndarray:
@@ -118,8 +123,9 @@ def corrected(x: np.ndarray, dx: np.ndarray, P_new: np.ndarray) -> tuple[np.ndar
     """An update's ``(x⁺, P⁺)``: ``δx`` injected (:func:`injected`) and P_new's attitude referred to the
     new nominal (:func:`reset_covariance`, in place: P_new is the update's own fresh array).
 
-    A non-finite δx gives a non-finite x⁺, for the filter's divergence check to find.
+    A non-finite δx, or an attitude correction beyond :data:`MAX_CORRECTION_RAD`, gives a non-finite
+    x⁺, for the filter's divergence check to find.
     """
-    if not np.isfinite(dx).all():
+    if not (np.isfinite(dx).all() and float(np.dot(dx[_ATT], dx[_ATT])) <= MAX_CORRECTION_RAD ** 2):
         return x + np.nan, P_new
     return injected(x, dx), reset_covariance(P_new, dx[_ATT])

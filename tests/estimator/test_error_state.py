@@ -122,3 +122,15 @@ def test_filter_covariance_has_three_attitude_dimensions_and_stays_positive_defi
     np.testing.assert_array_equal(ekf.P, ekf.P.T)
     assert np.linalg.eigvalsh(ekf.P).min() > 0.0
     assert np.linalg.norm(ekf.quaternion) == pytest.approx(1.0, abs=1e-11)   # predict renormalises past 1e-12
+
+
+def test_an_attitude_correction_beyond_the_old_norm_tolerance_counts_as_divergence():
+    """The error state cannot lose the quaternion's norm, the additive filter's divergence signal;
+    a correction of more than ≈ 0.92 rad (that norm tolerance as a rotation) resets the filter instead."""
+    ekf = Ekf(EkfOptions(model="bias"))
+    ekf.initialize([0.0, 0.0, -0.7], [0.0, 0.0, 0.0], quat_from_euler(0.0, 0.0, 0.0))
+    ekf.widen(att_sigma_rad=3.0)
+    status = ekf.fuse_yaw(2.5, 1)
+    assert status.reason == "diverged" and ekf.failure_resets == 1
+    ekf.widen(att_sigma_rad=3.0)
+    assert ekf.fuse_yaw(0.5, 2).fused and ekf.failure_resets == 1      # 0.5 rad: an ordinary correction
