@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from mavnav.estimator.quaternion import delta_quat, quat_multiply, quat_right_matrix
+from mavnav.estimator.quaternion import quat_multiply, quat_right_matrix
 from mavnav.estimator.state import QUAT
 
 _ATT = slice(6, 9)        # δθ in P (estimator/state.ERR_ATT)
@@ -84,9 +84,19 @@ def injected(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
     """``x ⊞ δx``: ``q ← δq(δθ) ⊗ q`` (renormalised), every other state plus its error; a fresh array."""
     x_new = np.empty_like(x)
     x_new[:6] = x[:6] + dx[:6]
-    q = quat_multiply(delta_quat(dx[_ATT]), x[QUAT])
-    x_new[QUAT] = q / math.sqrt(float(np.dot(q, q)))
     x_new[10:] = x[10:] + dx[9:]
+    # δq(δθ) ⊗ q in floats (an update's hot path: the numpy form of delta_quat and quat_multiply cost ~8 µs)
+    tx, ty, tz = dx[6].item(), dx[7].item(), dx[8].item()
+    angle = math.sqrt(tx * tx + ty * ty + tz * tz)
+    dw, k = (1.0, 0.5) if angle < 1e-12 else (math.cos(0.5 * angle), math.sin(0.5 * angle) / angle)
+    dx_, dy_, dz_ = k * tx, k * ty, k * tz
+    w, qx, qy, qz = x[6].item(), x[7].item(), x[8].item(), x[9].item()
+    rw = dw * w - dx_ * qx - dy_ * qy - dz_ * qz
+    rx = dw * qx + dx_ * w + dy_ * qz - dz_ * qy
+    ry = dw * qy - dx_ * qz + dy_ * w + dz_ * qx
+    rz = dw * qz + dx_ * qy - dy_ * qx + dz_ * w
+    inv = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+    x_new[6:10] = (rw * inv, rx * inv, ry * inv, rz * inv)
     return x_new
 
 
