@@ -45,7 +45,8 @@ divergence, renormalisation, the status record), where the lean reference does a
 number of numpy calls without the checks. Rows "vs textbook formulas" time the same reference
 with A's blocks built the textbook way (np.cross, np.outer, a skew matrix, numpy norms) for scale:
 0.16–0.19× of that. Model bias predicts at the front end's 204.8 Hz (dt = 4/819.2 s, the mean
-of 4 samples) against the plain 16-state predict. The updates meet theirs by doing the
+of 4 samples) against the plain error-state predict (plain_reference.LeanErrorPredict: 15×15 over
+δθ in NED, issue 15; its blocks built with numpy, like the textbook rows). The updates meet theirs by doing the
 same Joseph-form algebra in fewer numpy calls (each costs ~0.3–0.8 µs here, whatever the size):
 H P is a slice of P's rows for the linear models, S⁻¹, the chi-square test and the factor of
 Joseph's kernel `2X − XSX` are a few dozen Python float operations (estimator/small_gain.py), and
@@ -55,7 +56,8 @@ renormalises q, watches for divergence and builds the status record. Rows "thesi
 the thesis's §4.4.1 option (position/velocity updates leave q alone): the gain is then not of the
 symmetric form and the general `P − (B + Bᵀ)` evaluation is used; they are shown for completeness
 (the goal is stated for the two models' updates). Model bias's rows are compared with the plain
-16-state update on the same state (its sonar update is tilt-corrected, so its reference is too).
+error-state update on the same state (δθ injected into q, P's attitude rows turned by J_l; its sonar
+update is tilt-corrected, so its reference is too).
 
 Rows "…, compiled" are `estimator.compiled = on` (extra `fast`, numba; estimator/predict_kernel.py):
 the same _step arithmetic compiled, and `A P Aᵀ + W Q Wᵀ` over the non-zeros of `[A W]`. Its step
@@ -115,9 +117,14 @@ def plain_updates(ekf: Ekf) -> dict:
     """The textbook version of each of this filter's updates, from the same state."""
     p = ekf.params
     frozen = None if ekf.options.update_attitude else QUAT
-    if ekf.options.model == "bias":
+    if ekf.options.model == "bias":      # attitude as an error state (estimator/error_state.py)
         def sonar(x, P):
-            return ref.sonar_tilt_update(x, P, SONAR_M, p.sonar_sigma_m)
+            return ref.sonar_tilt_error_update(x, P, SONAR_M, p.sonar_sigma_m)
+
+        def gps(x, P):
+            return ref.gps_error_update(x, P, GPS_Z, p.gps_xy_sigma_m, p.gps_z_sigma_m)
+
+        return {"GPS position update (3-D)": gps, "sonar update (scalar)": sonar}
     else:
         def sonar(x, P):
             return ref.sonar_update(x, P, SONAR_M, p.sonar_sigma_m, frozen)
@@ -139,7 +146,8 @@ def step_of(config: str) -> tuple[float, int]:
 def plain_predict(ekf: Ekf, config: str, textbook: bool = False):
     """The lean plain predict for this filter's model from its current state, with its Q."""
     dt, samples = step_of(config)
-    lean = ref.LeanPredict(ekf.layout.size, textbook)
+    lean = ref.LeanErrorPredict(ekf.layout.size) if ekf.layout.multiplicative else ref.LeanPredict(ekf.layout.size,
+                                                                                                   textbook)
     p = ekf.params
     q = process_noise_diag(p.accel_sigma_m_s2, p.gyro_sigma_rad_s, p.gyro_bias_rw, p.accel_bias_rw, dt, ekf.layout)
     q[:6] /= samples            # the mean of `samples` sensor samples, as the filter's Q

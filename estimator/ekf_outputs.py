@@ -7,7 +7,7 @@ import numpy as np
 
 from mavnav.estimator import covariance
 from mavnav.estimator.quaternion import euler_from_quat
-from mavnav.estimator.state import POS, QUAT, VEL
+from mavnav.estimator.state import GYRO_BIAS, POS, QUAT, VEL
 
 
 class EkfOutputs:
@@ -48,10 +48,12 @@ class EkfOutputs:
         return gyro - self.x[10:13] if self.layout.has_bias else gyro
 
     def pose_covariance(self) -> np.ndarray:
-        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q (of the output's
-        attitude; the covariance is the filter's, ``delay`` old with delayed-horizon fusion, as ekf2 reports)."""
+        """6×6 covariance of ``[p_n, p_e, p_d, roll, pitch, yaw]`` (m², rad²), via ∂euler/∂q (∂q/∂δθ for model
+        bias) of the output's attitude; the covariance is the filter's, ``delay`` old with delayed-horizon
+        fusion, as ekf2 reports."""
         return covariance.pose_covariance(self.output_state(), self.P)
 
     def velocity_covariance(self) -> np.ndarray:
         """6×6 covariance of ``[v_n, v_e, v_d, p, q, r]`` (m²/s², rad²/s²): body rates from gyro noise + bias."""
-        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, self.layout.has_bias)
+        gyro_bias = self.layout.cov_slice(GYRO_BIAS) if self.layout.has_bias else None
+        return covariance.velocity_covariance(self.P, self.params.gyro_sigma_rad_s, gyro_bias)

@@ -7,6 +7,7 @@ import numpy as np
 
 from mavnav.estimator.ekf import Ekf, EkfOptions
 from mavnav.estimator.quaternion import quat_from_euler
+from mavnav.estimator.state import GYRO_BIAS
 from tests.estimator.helpers import DT, REST_ACCEL, assert_spd
 
 
@@ -35,7 +36,8 @@ def test_a_yaw_reset_turns_only_the_yaw_and_replaces_its_variance():
     assert math.isclose(pose[5, 5], math.radians(4.0) ** 2, rel_tol=1e-9)          # yaw σ as set
     np.testing.assert_allclose(pose[5, :5], 0.0, atol=1e-15)                        # no yaw correlation left
     np.testing.assert_array_equal(ekf.P[0:6, 0:6], before_P[0:6, 0:6])              # position, velocity kept
-    np.testing.assert_array_equal(ekf.P[10:, 10:], before_P[10:, 10:])              # biases kept
+    b = ekf.layout.cov_slice(GYRO_BIAS).start
+    np.testing.assert_array_equal(ekf.P[b:, b:], before_P[b:, b:])                  # biases kept
     assert ekf.reset_counter == resets + 1
     # roll and pitch keep their variances and their correlation with position
     np.testing.assert_allclose(pose[3:5, 3:5], before_pose[3:5, 3:5], rtol=1e-6)
