@@ -216,11 +216,14 @@ def test_pose_covariance_maps_attitude_covariance_to_euler(model):
                                    + np.diag(ekf.P)[9:12])
 
 
+@pytest.mark.parametrize("steps", [200_000, pytest.param(1_000_000, marks=pytest.mark.soak)])
 @pytest.mark.parametrize("model", MODELS)
-def test_covariance_stays_symmetric_positive_definite_for_a_million_steps(model):
+def test_covariance_stays_symmetric_positive_definite_for_many_steps(model, steps):
+    """200 000 steps (4 min of 819.2 Hz) in the suite, the million (20 min) behind ``make soak``:
+    the million took 35 s of the suite's 15-minute budget per Python."""
     rng = np.random.default_rng(42)
     ekf = started(model)
-    steps, chunk = 1_000_000, 50_000
+    chunk = 50_000
     for start in range(0, steps, chunk):
         gyro = rng.normal(scale=0.5, size=(chunk, 3))
         accel = rng.normal(scale=2.0, size=(chunk, 3)) + REST_ACCEL
