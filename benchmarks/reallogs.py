@@ -211,9 +211,10 @@ def verdict(name: str, values: dict) -> str:
     return "all targets met" if not missed else "missed: " + ", ".join(missed)
 
 
-def markdown(rows: list[dict], command: str, preset: str) -> list[str]:
+def markdown(rows: list[dict], command: str, preset: str, given: bool = False) -> list[str]:
     lines = header("Real flights: our estimate against the autopilot's EKF", command)
-    lines += [f"Noise preset: `{preset}` (the config's; not tuned on these logs). RMS over the common span, "
+    source = "given with --preset" if given else "the config's"
+    lines += [f"Noise preset: `{preset}` ({source}; not tuned on these logs). RMS over the common span, "
               "position offset at the first common time removed, attitude in the IMU frame. "
               "`resets`: our ODOMETRY reset_counter at the end.", "",
               "Yardsticks: ArduPilot's DCM (AHR2) against its EKF3; and how far each log's EKF is from the log's "
@@ -280,7 +281,7 @@ def main() -> int:
     command = "python benchmarks/reallogs.py" + (f" --preset {args.preset}" if args.preset else "") + \
         (f" --out {args.out.resolve().relative_to(REPO) if args.out.resolve().is_relative_to(REPO) else args.out}"
          if args.out else "")
-    return emit(markdown(rows, command, config.estimator.preset), args.out)
+    return emit(markdown(rows, command, config.estimator.preset, bool(args.preset)), args.out)
 
 
 if __name__ == "__main__":
