@@ -57,7 +57,10 @@ def test_every_fusion_jacobian_in_dtheta_form_against_central_differences(name, 
     h, jac = {**MODELS, **MAG3_MODELS}[name]
     x0 = _state(seed, n)
     He = error_state.error_jacobian(jac(x0, n), x0[6:10])
-    np.testing.assert_allclose(He, numeric_error_jacobian(h, x0), rtol=1e-6, atol=1e-7)
+    # central differences carry round-off of ~1e-16·|h|/1e-6 on every entry, exact zeros included:
+    # a fixed 1e-7 failed one entry in CI (a 0 read as 1.1e-7 beside entries of 777), so scale it
+    atol = 1e-7 * max(1.0, float(np.abs(He).max()) / 100.0)
+    np.testing.assert_allclose(He, numeric_error_jacobian(h, x0), rtol=1e-6, atol=atol)
 
 
 @settings(max_examples=30, deadline=None)
