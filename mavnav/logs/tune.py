@@ -332,6 +332,14 @@ class Tuner:
             message = str(r.message)
         except _Budget:
             message = f"stopped at the budget of {self.max_points} points"
+        if self.best is None:
+            # the budget ended before the first evaluation (it is smaller than one gradient): report the
+            # starting point, fitted to nothing, rather than fail (it was a TypeError)
+            message += "; nothing fitted: the budget is smaller than one gradient"
+            self.max_points = max(self.max_points, self.points + 1)
+            self.objective([x0])
+            if self.best is None:
+                self.best = (math.inf, np.array(x0, dtype=float))
         f_best, theta = self.best
         after = self.values_at(theta)
         train = [r for r in self.runs if not r.holdout]

@@ -91,6 +91,15 @@ def test_holdout_logs_do_not_steer_the_fit(records, tmp_path, capsys):
     assert fitted[0] == fitted[1]
 
 
+def test_a_budget_smaller_than_one_gradient_reports_the_start_unfitted(records, tmp_path, capsys):
+    """--max-points 1 with two parameters: L-BFGS-B's first gradient needs more (it was a TypeError)."""
+    config_path, (train, holdout), cache = records
+    out = tune(config_path, train, holdout, tmp_path / "t.toml", capsys, cache, "--max-points", "1").out
+    assert "nothing fitted" in out, out
+    row = re.search(r"\| EKF_GPS_V_SIG \| m/s \| ([\d.e+-]+) \| ([\d.e+-]+) \|", out)
+    assert float(row.group(1)) == float(row.group(2)) == 2.0
+
+
 def test_parameter_patterns_and_tied_axes():
     specs = select_params("EKF_ACC_*,ekf_gps_v_sig")
     assert [s.name for s in specs] == ["EKF_GPS_V_SIG", "EKF_ACC_X_SIG", "EKF_ACC_Y_SIG", "EKF_ACC_Z_SIG"]
