@@ -93,13 +93,12 @@ class PipelineFusion:
             if ekf.layout.has_bias else None
         self._report(ekf.fuse_gps_position(pos, fix.t_us, r_pos))
         if self.options.use_gps_velocity and ekf.layout.has_bias and fix.speed_m_s is not None:
-            vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
-            if shift:
-                vel = vel + shift[3:5]
+            measured = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
+            vel = measured + shift[3:5] if shift else measured
             r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
             self._report(ekf.fuse_gps_velocity(vel, fix.t_us, r_vel))
             if self._gps_yaw is not None:
-                self._check_yaw_against_gps(fix, pos, r_pos)
+                self._check_yaw_against_gps(fix, pos, r_pos, measured, r_vel)
 
     def _fuse_mag(self, mag_gauss, t: int) -> None:
         ekf, fallback = self.ekf, self._gps_yaw
@@ -133,15 +132,15 @@ class PipelineFusion:
         if self.on_status is not None:
             self.on_status(status)
 
-    def _check_yaw_against_gps(self, fix: GpsFix, pos_ned_m: np.ndarray, r_pos: list | None) -> None:
-        """Feed the GPS-acceleration yaw fit; reset the yaw (and the horizontal position and velocity
-        to this fix, as ekf2 does) when it says the heading is lost."""
-        vel = velocity_from_rmc(fix.speed_m_s, math.radians(fix.course_deg or 0.0))
+    def _check_yaw_against_gps(self, fix: GpsFix, pos_ned_m: np.ndarray, r_pos: list | None,
+                               vel: np.ndarray, r_vel: list | None) -> None:
+        """Feed the GPS-acceleration yaw fit with the fix's measured velocity ``vel`` (at its valid
+        time); reset the yaw (and the horizontal position and velocity to this fix, as ekf2 does)
+        when it says the heading is lost. ``r_pos``, ``r_vel``: the noise :meth:`_fuse_fix` used."""
         decision = self._gps_yaw.on_gps_velocity(fix.t_us, vel, fix.speed_acc_m_s)
         if decision is not None:
             p = self.ekf.params
             pos_sigma = math.sqrt(r_pos[0]) if r_pos else p.gps_xy_sigma_m
-            r_vel = gps_velocity.noise_diag_from_accuracy(fix.speed_acc_m_s)
             vel_sigma = math.sqrt(r_vel[0]) if r_vel else p.gps_vel_sigma_m_s
             self.ekf.reset_yaw(decision.yaw_change_rad, decision.sigma_rad, decision.reason, fix.t_us,
                                (pos_ned_m[0:2], pos_sigma, vel, vel_sigma))
